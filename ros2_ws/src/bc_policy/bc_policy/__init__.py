@@ -1,0 +1,1 @@
+"""Virtual demonstrations, behaviour cloning and the policy server node."""

@@ -1,0 +1,58 @@
+"""Conversions between ROS messages and the project's numpy types (no rclpy)."""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Pose
+from scipy.spatial.transform import Rotation
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from belt_description.joint_path import JointPath
+
+
+def pose_to_matrix(pose: Pose) -> np.ndarray:
+    transform = np.eye(4)
+    q = pose.orientation
+    transform[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
+    transform[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
+    return transform
+
+
+def matrix_to_pose(transform: np.ndarray) -> Pose:
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = map(float, transform[:3, 3])
+    x, y, z, w = Rotation.from_matrix(transform[:3, :3]).as_quat()
+    pose.orientation.x, pose.orientation.y = float(x), float(y)
+    pose.orientation.z, pose.orientation.w = float(z), float(w)
+    return pose
+
+
+def joint_path_to_message(path: JointPath, joint_names: tuple[str, ...]) -> JointTrajectory:
+    message = JointTrajectory(joint_names=list(joint_names))
+    for t, q in zip(path.times, path.positions):
+        seconds = int(t)
+        message.points.append(JointTrajectoryPoint(
+            positions=q.tolist(),
+            time_from_start=Duration(sec=seconds, nanosec=int(round((t - seconds) * 1e9)))))
+    return message
+
+
+def joint_path_from_message(message: JointTrajectory,
+                            joint_names: tuple[str, ...]) -> JointPath:
+    """Parse a trajectory, reordering its joints to `joint_names`; ValueError if unusable."""
+    if sorted(message.joint_names) != sorted(joint_names):
+        raise ValueError(f'trajectory joints {list(message.joint_names)} are not the '
+                         f'robot joints {list(joint_names)}')
+    if not message.points:
+        raise ValueError('trajectory has no points')
+    order = [list(message.joint_names).index(name) for name in joint_names]
+    positions = []
+    for point in message.points:
+        if len(point.positions) != len(joint_names):
+            raise ValueError(f'trajectory point has {len(point.positions)} positions, '
+                             f'expected {len(joint_names)}')
+        positions.append([point.positions[index] for index in order])
+    times = [point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec
+             for point in message.points]
+    return JointPath(np.array(times), np.array(positions))

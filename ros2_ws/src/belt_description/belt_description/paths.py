@@ -1,0 +1,18 @@
+"""Locate the description's installed files through the ament index, as ROS tools do."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ament_index_python.packages import get_package_share_directory
+
+PACKAGE = 'belt_description'
+
+
+def share_file(*parts: str) -> Path:
+    """Path of an installed file under share/belt_description/."""
+    return Path(get_package_share_directory(PACKAGE), *parts)
+
+
+def urdf_path() -> Path:
+    return share_file('urdf', 'ur10e_belt.urdf')

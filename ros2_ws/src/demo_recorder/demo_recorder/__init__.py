@@ -1,0 +1,1 @@
+"""Records demonstrations as rosbag2 MCAP bags and replays them."""

@@ -1,0 +1,1 @@
+"""500 Hz hybrid position/force controller, compliant for human correction."""
