@@ -49,11 +49,14 @@ class SimWorld:
         self.robot_id = self.client.loadURDF(
             str(self.robot_config.urdf), useFixedBase=True,
             flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
-        names = {self.client.getJointInfo(self.robot_id, index)[1].decode(): index
-                 for index in range(self.client.getNumJoints(self.robot_id))}
-        self.joint_indices = [names[name] for name in self.robot_config.joint_names]
-        self.board_ids = [self._add_static(primitive) for primitive in
-                          self.board.collision_primitives()]
+        infos = [self.client.getJointInfo(self.robot_id, index)
+                 for index in range(self.client.getNumJoints(self.robot_id))]
+        joints = {info[1].decode(): info[0] for info in infos}
+        # PyBullet's link index is its parent joint's index.
+        self.link_indices = {info[12].decode(): info[0] for info in infos}
+        self.joint_indices = [joints[name] for name in self.robot_config.joint_names]
+        self.board_bodies = {primitive.name: self._add_static(primitive)
+                             for primitive in self.board.collision_primitives()}
         self.steps = 0
         self.reset(self.robot_config.home)
 

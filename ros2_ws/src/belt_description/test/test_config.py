@@ -1,0 +1,103 @@
+"""Config files: the shipped ones load; bad values are refused naming file, key and problem."""
+
+import math
+
+import pytest
+import yaml
+
+from belt_description.config import ConfigError
+from belt_description.paths import share_file
+from belt_description.robot import load_robot_config
+from belt_description.task_board import load_task_board
+
+
+def shipped(name):
+    return yaml.safe_load(share_file('config', name).read_text())
+
+
+def write(tmp_path, name, data):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_shipped_task_board_matches_the_wrs2020_belt_task():
+    board = load_task_board()
+    assert board.start_pulley.pitch_diameter == pytest.approx(0.060)
+    assert board.target_pulley.pitch_diameter == pytest.approx(0.030)
+    assert board.center_distance() == pytest.approx(0.130, abs=0.005)
+    assert board.belt.loop_length == pytest.approx(0.400)
+    assert board.belt.cross_section_diameter == pytest.approx(0.004)
+    stretch = board.seated_path_length() / board.belt.loop_length - 1.0
+    assert 0.005 < stretch < 0.015  # a seated belt is stretched about 0.9 %
+
+
+def test_shipped_robot_config_lists_the_driver_joints():
+    config = load_robot_config()
+    assert config.joint_names == ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint',
+                                  'wrist_1_joint', 'wrist_2_joint', 'wrist_3_joint')
+    assert config.urdf_limits.velocity == pytest.approx([math.radians(120)] * 2
+                                                        + [math.radians(180)] * 4)
+    assert list(config.urdf_limits.effort) == [330, 330, 150, 56, 56, 56]
+    assert config.planning_limits.upper[2] == pytest.approx(math.pi)
+
+
+@pytest.mark.parametrize('edit, key, problem', [
+    (lambda d: d['pulleys']['small'].update(pitch_diameter=-0.03),
+     'pulleys.small.pitch_diameter', 'must be positive'),
+    (lambda d: d['pulleys']['large'].update(flange_diameter=float('nan')),
+     'pulleys.large.flange_diameter', 'must be finite'),
+    (lambda d: d['belt'].pop('loop_length'), 'belt.loop_length', 'is missing'),
+    (lambda d: d['belt'].update(loop_length='long'), 'belt.loop_length', 'must be a number'),
+    (lambda d: d['belt'].update(loop_length=0.5), 'belt.loop_length', 'in tension'),
+    (lambda d: d['task'].update(target='medium'), 'task.target', "unknown value 'medium'"),
+    (lambda d: d['board']['plate'].update(thikness=0.01), 'board.plate.thikness',
+     'unknown key'),
+    (lambda d: d['pulleys']['small'].update(center_xy=[-0.03, 0.0]),
+     'pulleys.small.center_xy', 'flanges overlap'),
+])
+def test_bad_task_board_is_refused(tmp_path, edit, key, problem):
+    data = shipped('task_board.yaml')
+    edit(data)
+    path = write(tmp_path, 'task_board.yaml', data)
+    with pytest.raises(ConfigError) as raised:
+        load_task_board(path)
+    assert raised.value.path == str(path)
+    assert raised.value.key == key
+    assert problem in raised.value.problem
+    assert str(path) in str(raised.value) and key in str(raised.value)
+
+
+@pytest.mark.parametrize('edit, key, problem', [
+    (lambda d: d['joint_names'].__setitem__(2, 'elbow'), 'joint_names',
+     "unknown joint name 'elbow'"),
+    (lambda d: d['home'].update(wrist_4_joint=0.0), 'home.wrist_4_joint',
+     "unknown joint name 'wrist_4_joint'"),
+    (lambda d: d['home'].update(elbow_joint=float('nan')), 'home.elbow_joint', 'must be finite'),
+    (lambda d: d['home'].update(elbow_joint=4.0), 'home.elbow_joint', 'must be <='),
+    (lambda d: d['home'].pop('wrist_3_joint'), 'home.wrist_3_joint', 'is missing'),
+    (lambda d: d.update(gripper_frame='finger'), 'gripper_frame', "unknown value 'finger'"),
+    (lambda d: d['planning_position_limits'].update(elbow_joint=[1.0, -1.0]),
+     'planning_position_limits.elbow_joint', 'must be below'),
+])
+def test_bad_robot_config_is_refused(tmp_path, edit, key, problem):
+    data = shipped('robot.yaml')
+    edit(data)
+    path = write(tmp_path, 'robot.yaml', data)
+    with pytest.raises(ConfigError) as raised:
+        load_robot_config(path)
+    assert (raised.value.path, raised.value.key) == (str(path), key)
+    assert problem in raised.value.problem
+
+
+def test_missing_and_malformed_files_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match='does not exist'):
+        load_task_board(tmp_path / 'absent.yaml')
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('board: [unclosed\n')
+    with pytest.raises(ConfigError, match='not valid YAML'):
+        load_task_board(broken)
+    scalar = tmp_path / 'scalar.yaml'
+    scalar.write_text('42\n')
+    with pytest.raises(ConfigError, match='mapping at the top level'):
+        load_robot_config(scalar)
