@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = sim_bridge.sim:main',
+            'demo = sim_bridge.demo:main',
         ],
     },
 )

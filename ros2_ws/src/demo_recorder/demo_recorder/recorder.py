@@ -48,10 +48,13 @@ class RecorderNode(Node):
             description='directory that receives one bag directory per episode'))
         self.typestore: Typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer: Writer | None = None
+        self._bag_path: Path | None = None
         self._subscriptions = []
         self._counts: dict[str, int] = {}
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
+        # Publishers may appear after an episode starts (nodes coming up): rescan for them.
+        self.create_timer(0.5, self._subscribe_available)
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response):
         if self._writer is not None:
@@ -67,15 +70,27 @@ class RecorderNode(Node):
             response.message = f'cannot open a bag in {output_dir}: {error}'
             self.get_logger().error(response.message)
             return response
+        self._writer, self._bag_path = writer, bag_path
+        self._subscribe_available()
+        missing = [topic for topic in self.get_parameter('topics').value
+                   if topic not in self._counts]
+        response.success = True
+        response.message = (f'recording {sorted(self._counts)} into {bag_path}'
+                            + (f'; waiting for publishers on {missing}' if missing else ''))
+        self.get_logger().info(response.message)
+        return response
+
+    def _subscribe_available(self) -> None:
+        """Subscribe to configured topics that have gained a publisher since the last scan."""
+        if self._writer is None:
+            return
         advertised = dict(self.get_topic_names_and_types())
-        recorded, missing = [], []
         for topic in self.get_parameter('topics').value:
-            types = advertised.get(topic)
-            if not types:
-                missing.append(topic)
+            if topic in self._counts or not advertised.get(topic):
                 continue
-            message_type = types[0]
-            connection = writer.add_connection(topic, message_type, typestore=self.typestore)
+            message_type = advertised[topic][0]
+            connection = self._writer.add_connection(topic, message_type,
+                                                     typestore=self.typestore)
             qos = subscription_qos([info.qos_profile for info in
                                     self.get_publishers_info_by_topic(topic)])
             self._subscriptions.append(self.create_subscription(
@@ -83,13 +98,7 @@ class RecorderNode(Node):
                 lambda data, connection=connection: self._write(connection, data),
                 qos, raw=True))
             self._counts[topic] = 0
-            recorded.append(topic)
-        self._writer = writer
-        response.success = True
-        response.message = (f'recording {recorded} into {bag_path}'
-                            + (f'; no publisher for {missing}' if missing else ''))
-        self.get_logger().info(response.message)
-        return response
+            self.get_logger().info(f'recording {topic} ({message_type})')
 
     def _write(self, connection, data: bytes) -> None:
         if self._writer is None:
@@ -101,9 +110,11 @@ class RecorderNode(Node):
         if self._writer is None:
             response.message = 'no episode is being recorded'
             return response
+        counts = dict(self._counts)
         self._close()
         response.success = True
-        response.message = f'episode closed; messages written per topic: {self._counts}'
+        response.message = (f'episode {self._bag_path} closed; messages written per topic: '
+                            f'{counts}')
         self.get_logger().info(response.message)
         return response
 
@@ -111,6 +122,7 @@ class RecorderNode(Node):
         for subscription in self._subscriptions:
             self.destroy_subscription(subscription)
         self._subscriptions = []
+        self._counts = {}
         writer, self._writer = self._writer, None
         if writer is not None:
             writer.close()
