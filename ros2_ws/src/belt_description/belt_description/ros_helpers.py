@@ -10,6 +10,7 @@ import sys
 from typing import Callable
 
 import rclpy
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -43,8 +44,8 @@ def message_class(type_name: str) -> type:
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Create the node, spin it until SIGINT or shutdown, and clean up (Jazzy idiom).
 
-    A configuration error at construction is reported on stderr and gives exit code 2
-    instead of a traceback.
+    A configuration or parameter error is reported on stderr as one line and gives exit
+    code 2 instead of a traceback.
     """
     rclpy.init(args=args)
     node = None
@@ -53,7 +54,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ConfigError, ValueError) as error:
+    except (ConfigError, ValueError, InvalidParameterValueException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     finally:

@@ -1,0 +1,36 @@
+"""Graph tests: real node processes over DDS, isolated on a ROS domain of their own."""
+
+import os
+import time
+
+import pytest
+
+# A domain per test session keeps parallel runs (and anything else on this machine) apart;
+# node processes started by the tests inherit it.
+os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+import rclpy  # noqa: E402  (after the environment is set)
+
+
+@pytest.fixture
+def ros_node():
+    """An rclpy node in the test process, for looking at the graph from outside."""
+    rclpy.init()
+    node = rclpy.create_node('graph_test_observer')
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def wait_until(predicate, timeout: float, node=None, period: float = 0.05) -> bool:
+    """Poll `predicate` (spinning `node` if given) until true or `timeout` seconds pass."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if node is not None:
+            rclpy.spin_once(node, timeout_sec=period)
+        else:
+            time.sleep(period)
+        if predicate():
+            return True
+    return False

@@ -1,0 +1,85 @@
+"""Every node executable exists where `ros2 run` looks, joins the graph and stops on SIGINT."""
+
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from ament_index_python.packages import get_package_prefix, get_packages_with_prefixes
+
+from belt_description.process_graph import NodeProcess
+from conftest import wait_until
+
+# package -> {executable: ROS node name}
+NODE_EXECUTABLES = {
+    'sim_bridge': {'sim': 'sim'},
+    'belt_planner': {'planner': 'planner'},
+    'hybrid_controller': {'hybrid_controller': 'hybrid_controller'},
+    'demo_recorder': {'recorder': 'recorder'},
+    'bc_policy': {'policy_server': 'policy_server'},
+}
+TOOL_EXECUTABLES = {'sim_bridge': {'demo'}}
+WORKSPACE_INSTALL = Path(__file__).resolve().parents[1] / 'ros2_ws' / 'install'
+
+
+def test_install_tree_holds_exactly_the_expected_executables():
+    for package, nodes in NODE_EXECUTABLES.items():
+        prefix = Path(get_package_prefix(package))
+        assert prefix == WORKSPACE_INSTALL / package
+        installed = {path.name for path in (prefix / 'lib' / package).iterdir()
+                     if os.access(path, os.X_OK)}
+        assert installed == set(nodes) | TOOL_EXECUTABLES.get(package, set())
+        # The ament index markers `ros2 run` and `ros2 launch` resolve packages through.
+        marker = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / package
+        assert marker.is_file()
+        assert (prefix / 'share' / package / 'package.xml').is_file()
+    assert set(NODE_EXECUTABLES) | {'belt_description'} <= set(get_packages_with_prefixes())
+
+
+@pytest.mark.parametrize('package, executable', [
+    (package, executable) for package, nodes in NODE_EXECUTABLES.items() for executable in nodes])
+def test_node_runs_as_its_own_process_and_exits_cleanly_on_sigint(ros_node, package,
+                                                                   executable, tmp_path):
+    node_name = NODE_EXECUTABLES[package][executable]
+    process = NodeProcess(package, executable, log_path=tmp_path / 'node.log').start()
+    try:
+        seen = wait_until(lambda: node_name in ros_node.get_node_names(), 20.0, ros_node)
+        assert seen, f'{node_name} never appeared in the graph:\n' + (tmp_path / 'node.log').read_text()
+        assert process.running()
+        assert process.process.pid != os.getpid()
+    finally:
+        began = time.monotonic()
+        code = process.stop(timeout=5.0)
+        elapsed = time.monotonic() - began
+    assert code == 0, (tmp_path / 'node.log').read_text()
+    assert elapsed < 5.0
+
+
+def test_a_node_with_a_bad_parameter_exits_with_a_clear_error(tmp_path):
+    process = NodeProcess('sim_bridge', 'sim', {'rate_hz': 5.0},
+                          log_path=tmp_path / 'node.log').start()
+    try:
+        process.process.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        process.stop()
+        pytest.fail('sim kept running with rate_hz out of range')
+    log = (tmp_path / 'node.log').read_text()
+    assert process.process.returncode == 2
+    assert 'rate_hz' in log and 'out of range' in log
+    assert 'Traceback' not in log
+
+
+def test_launch_files_start_installed_executables():
+    """Launch files (run by `ros2 launch` on a full install) name only real executables."""
+    import ast
+    from ament_index_python.packages import get_package_share_directory
+    launch_files = list(Path(get_package_share_directory('sim_bridge'), 'launch').glob('*.launch.py'))
+    assert launch_files
+    for launch_file in launch_files:
+        calls = [node for node in ast.walk(ast.parse(launch_file.read_text()))
+                 if isinstance(node, ast.Call) and getattr(node.func, 'id', '') == 'Node']
+        assert calls
+        for call in calls:
+            arguments = {k.arg: k.value.value for k in call.keywords if isinstance(k.value, ast.Constant)}
+            assert arguments['executable'] in NODE_EXECUTABLES[arguments['package']]
