@@ -21,6 +21,18 @@ def write(tmp_path, name, data):
     return path
 
 
+def assert_refused(tmp_path, name, load, edit, key, problem):
+    """Load the shipped file `name` after `edit`; the error must name file, key and problem."""
+    data = shipped(name)
+    edit(data)
+    path = write(tmp_path, name, data)
+    with pytest.raises(ConfigError) as raised:
+        load(path)
+    assert (raised.value.path, raised.value.key) == (str(path), key)
+    assert problem in raised.value.problem
+    assert str(raised.value).startswith(f'{path}: {key}: ')
+
+
 def test_shipped_task_board_matches_the_wrs2020_belt_task():
     board = load_task_board()
     assert board.start_pulley.pitch_diameter == pytest.approx(0.060)
@@ -57,15 +69,7 @@ def test_shipped_robot_config_lists_the_driver_joints():
      'pulleys.small.center_xy', 'flanges overlap'),
 ])
 def test_bad_task_board_is_refused(tmp_path, edit, key, problem):
-    data = shipped('task_board.yaml')
-    edit(data)
-    path = write(tmp_path, 'task_board.yaml', data)
-    with pytest.raises(ConfigError) as raised:
-        load_task_board(path)
-    assert raised.value.path == str(path)
-    assert raised.value.key == key
-    assert problem in raised.value.problem
-    assert str(path) in str(raised.value) and key in str(raised.value)
+    assert_refused(tmp_path, 'task_board.yaml', load_task_board, edit, key, problem)
 
 
 @pytest.mark.parametrize('edit, key, problem', [
@@ -81,13 +85,7 @@ def test_bad_task_board_is_refused(tmp_path, edit, key, problem):
      'planning_position_limits.elbow_joint', 'must be below'),
 ])
 def test_bad_robot_config_is_refused(tmp_path, edit, key, problem):
-    data = shipped('robot.yaml')
-    edit(data)
-    path = write(tmp_path, 'robot.yaml', data)
-    with pytest.raises(ConfigError) as raised:
-        load_robot_config(path)
-    assert (raised.value.path, raised.value.key) == (str(path), key)
-    assert problem in raised.value.problem
+    assert_refused(tmp_path, 'robot.yaml', load_robot_config, edit, key, problem)
 
 
 def test_missing_and_malformed_files_are_refused(tmp_path):

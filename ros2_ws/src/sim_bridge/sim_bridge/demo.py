@@ -49,12 +49,13 @@ def count_messages(bag: Path) -> dict:
     """Messages per topic as read by rosbags and, independently, by the mcap library."""
     with Reader(bag) as reader:
         by_rosbags = {connection.topic: connection.msgcount for connection in reader.connections}
+        duration = reader.duration * 1e-9
     by_mcap: dict[str, int] = {}
     for mcap_file in sorted(bag.glob('*.mcap')):
         with open(mcap_file, 'rb') as stream:
             for _, channel, _ in make_reader(stream).iter_messages():
                 by_mcap[channel.topic] = by_mcap.get(channel.topic, 0) + 1
-    return {'rosbags': by_rosbags, 'mcap': by_mcap}
+    return {'rosbags': by_rosbags, 'mcap': by_mcap, 'duration_s': duration}
 
 
 class DemoClient(Node):
@@ -150,6 +151,10 @@ def run(output_dir: Path, timeout: float) -> dict:
             'recorder': stopped.message,
             'messages': count_messages(bag),
         }
+        # /joint_states is published at 500 Hz: the recorded rate shows what the recorder kept.
+        summary['recorded_joint_states_hz'] = (
+            summary['messages']['mcap'].get('/joint_states', 0)
+            / max(summary['messages']['duration_s'], 1e-9))
     finally:
         client.destroy_node()
         rclpy.try_shutdown()
