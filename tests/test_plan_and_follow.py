@@ -2,10 +2,8 @@
 
 import json
 import subprocess
-import sys
 
 import numpy as np
-import pytest
 import rclpy
 from nav_msgs.srv import GetPlan
 

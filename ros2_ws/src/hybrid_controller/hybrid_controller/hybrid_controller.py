@@ -47,6 +47,9 @@ class HybridControllerNode(Node):
         self.joint_names = self.kinematics.config.joint_names
         self.velocity_limits = self.kinematics.config.urdf_limits.velocity
         self.period = 1.0 / self.get_parameter('rate_hz').value
+        # Read on every 500 Hz tick, so kept in an attribute rather than looked up each time.
+        self._joint_state_timeout = self.get_parameter('joint_state_timeout').value
+        self.add_post_set_parameters_callback(self._on_parameters_set)
 
         self.command_publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
                                                        COMMAND_QOS)
@@ -69,6 +72,11 @@ class HybridControllerNode(Node):
         self._thread = threading.Thread(target=self._run, name='control_loop', daemon=True)
         self._thread.start()
         self.create_timer(1.0, self._publish_diagnostics)
+
+    def _on_parameters_set(self, parameters) -> None:
+        for parameter in parameters:
+            if parameter.name == 'joint_state_timeout':
+                self._joint_state_timeout = parameter.value
 
     def _on_joint_state(self, message: JointState) -> None:
         try:
@@ -105,7 +113,7 @@ class HybridControllerNode(Node):
             with self._lock:
                 measured, measured_at = self._measured, self._measured_at
                 reference, reference_start = self._reference, self._reference_start
-            timeout = self.get_parameter('joint_state_timeout').value
+            timeout = self._joint_state_timeout
             if measured is None:
                 self._state = 'waiting for /joint_states'
             elif now - measured_at > timeout:
