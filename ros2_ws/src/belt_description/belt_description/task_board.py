@@ -76,6 +76,22 @@ class TaskBoard:
     belt: Belt
     looped_on: str  # the pulley the belt starts on
     target: str     # the pulley the robot stretches it over
+    board_p_grasp: np.ndarray  # gripper point holding the belt at the start, board frame
+    goal_radius: float         # gripper distance from the target axis at the goal
+
+    @property
+    def base_p_grasp(self) -> np.ndarray:
+        return self.base_T_board[:3, :3] @ self.board_p_grasp + self.base_T_board[:3, 3]
+
+    @property
+    def base_p_goal(self) -> np.ndarray:
+        """Gripper point at the goal: groove plane of the target, beyond it on the centre line."""
+        start, target = self.start_pulley, self.target_pulley
+        outward = target.board_p_center[:2] - start.board_p_center[:2]
+        outward /= np.linalg.norm(outward)
+        board_p_goal = np.append(target.board_p_center[:2] + self.goal_radius * outward,
+                                 target.groove_height)
+        return self.base_T_board[:3, :3] @ board_p_goal + self.base_T_board[:3, 3]
 
     @property
     def start_pulley(self) -> Pulley:
@@ -186,10 +202,16 @@ def load_task_board(path: Path | str | None = None) -> TaskBoard:
     target = task.string('target', choices=pulleys)
     if target == looped_on:
         raise task.error('target', f'must differ from looped_on ({looped_on!r})')
+    board_p_grasp = np.array(task.vector('grasp_point', 3, minimum=-1.0, maximum=1.0))
+    goal_radius = task.number('goal_radius', positive=True, maximum=0.2)
+    if goal_radius <= 0.5 * pulleys[target].flange_diameter:
+        raise task.error('goal_radius', f'puts the gripper inside the {target} pulley\'s '
+                         f'flange (radius {0.5 * pulleys[target].flange_diameter} m)')
     task.finish()
     reader.finish()
 
-    task_board = TaskBoard(base_T_board, plate, pulleys, belt, looped_on, target)
+    task_board = TaskBoard(base_T_board, plate, pulleys, belt, looped_on, target,
+                           board_p_grasp, goal_radius)
     start, goal = task_board.start_pulley, task_board.target_pulley
     clearance = 0.5 * (start.flange_diameter + goal.flange_diameter)
     if task_board.center_distance() <= clearance:

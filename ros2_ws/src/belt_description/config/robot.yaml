@@ -19,12 +19,12 @@ planning_position_limits:
   wrist_1_joint: [-6.283185307179586, 6.283185307179586]
   wrist_2_joint: [-6.283185307179586, 6.283185307179586]
   wrist_3_joint: [-6.283185307179586, 6.283185307179586]
-# Start pose: gripper_tcp 100 mm above the groove of the pulley the belt is looped on,
-# tool z pointing down.
+# Start pose: gripper_tcp at the task's grasp point (config/task_board.yaml, task.grasp_point)
+# holding the belt taut from the pulley it is looped on, tool z pointing down.
 home:
-  shoulder_pan_joint: -0.2778
-  shoulder_lift_joint: -1.4479
-  elbow_joint: 2.2043
-  wrist_1_joint: -2.3271
+  shoulder_pan_joint: -0.2514
+  shoulder_lift_joint: -1.3843
+  elbow_joint: 2.0639
+  wrist_1_joint: -2.2503
   wrist_2_joint: -1.5708
-  wrist_3_joint: -0.2778
+  wrist_3_joint: -0.2514

@@ -28,3 +28,9 @@ belt:
 task:
   looped_on: large
   target: small
+  # Where the gripper holds the belt when the task starts (board frame, tool z down):
+  # above the middle of the board, the belt taut from the large pulley's groove.
+  grasp_point: [0.0, 0.0, 0.157]
+  # Where the gripper ends (before it lets go): in the target pulley's groove plane,
+  # this far from its axis on the side away from the other pulley, clear of the flange.
+  goal_radius: 0.024
