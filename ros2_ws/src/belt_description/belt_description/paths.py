@@ -1,4 +1,4 @@
-"""Locate the description's installed files through the ament index, as ROS tools do."""
+"""Locate installed package files through the ament index, as ROS tools do."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from ament_index_python.packages import get_package_share_directory
 PACKAGE = 'belt_description'
 
 
-def share_file(*parts: str) -> Path:
-    """Path of an installed file under share/belt_description/."""
-    return Path(get_package_share_directory(PACKAGE), *parts)
+def share_file(*parts: str, package: str = PACKAGE) -> Path:
+    """Path of an installed file under share/<package>/ (default: belt_description)."""
+    return Path(get_package_share_directory(package), *parts)
 
 
 def urdf_path() -> Path:
