@@ -3,48 +3,7 @@
 import json
 import subprocess
 
-import numpy as np
-import rclpy
-from nav_msgs.srv import GetPlan
-
-from belt_description.kinematics import Kinematics
-from belt_description.messages import matrix_to_pose, pose_to_matrix
-from belt_description.process_graph import NodeProcess, executable_path
-
-
-def plan(node, goal_matrix, start_matrix):
-    client = node.create_client(GetPlan, '/planner/plan')
-    assert client.wait_for_service(timeout_sec=20.0)
-    request = GetPlan.Request()
-    request.start.header.frame_id = request.goal.header.frame_id = 'base_link'
-    request.start.pose, request.goal.pose = matrix_to_pose(start_matrix), matrix_to_pose(goal_matrix)
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=20.0)
-    assert future.done()
-    return future.result().plan
-
-
-def test_plan_service_reaches_reachable_goals_and_refuses_unreachable_ones(ros_node, tmp_path):
-    kinematics = Kinematics()
-    start = kinematics.frame_pose(kinematics.config.home)
-    planner = NodeProcess('belt_planner', 'planner', log_path=tmp_path / 'planner.log').start()
-    try:
-        goal = start.copy()
-        goal[:3, 3] += [0.1, -0.05, 0.08]
-        path = plan(ros_node, goal, start)
-        assert len(path.poses) == 50
-        assert path.header.frame_id == 'base_link'
-        first, last = (pose_to_matrix(path.poses[i].pose) for i in (0, -1))
-        assert np.linalg.norm(first[:3, 3] - start[:3, 3]) < 1e-5
-        assert np.linalg.norm(last[:3, 3] - goal[:3, 3]) < 1e-5
-
-        unreachable = start.copy()
-        unreachable[:3, 3] = [3.0, 0.0, 0.5]
-        assert len(plan(ros_node, unreachable, start).poses) == 0
-        assert 'unreachable' in (tmp_path / 'planner.log').read_text()
-        assert planner.running()  # a refused request does not take the node down
-    finally:
-        assert planner.stop() == 0
+from belt_description.process_graph import executable_path
 
 
 def test_demo_follows_the_plan_and_records_it(tmp_path):

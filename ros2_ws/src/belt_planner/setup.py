@@ -24,6 +24,8 @@ setup(
     entry_points={
         'console_scripts': [
             'planner = belt_planner.planner:main',
+            'generate_paths = belt_planner.generate_paths:main',
+            'identify = belt_planner.identify:main',
         ],
     },
 )

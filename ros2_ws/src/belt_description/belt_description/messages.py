@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Pose
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Pose, PoseStamped
+from nav_msgs.msg import Path
 from scipy.spatial.transform import Rotation
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -56,3 +57,25 @@ def joint_path_from_message(message: JointTrajectory,
     times = [point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec
              for point in message.points]
     return JointPath(np.array(times), np.array(positions))
+
+
+def time_message(nanoseconds: int) -> Time:
+    return Time(sec=int(nanoseconds // 1_000_000_000), nanosec=int(nanoseconds % 1_000_000_000))
+
+
+def time_to_nanoseconds(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def path_message(base_T_poses: np.ndarray, times: np.ndarray, frame_id: str,
+                 start_ns: int) -> Path:
+    """A time-parametrised gripper path: pose i is stamped start + times[i]."""
+    message = Path()
+    message.header.frame_id = frame_id
+    message.header.stamp = time_message(start_ns)
+    for transform, t in zip(base_T_poses, times):
+        pose = PoseStamped(pose=matrix_to_pose(transform))
+        pose.header.frame_id = frame_id
+        pose.header.stamp = time_message(start_ns + int(round(t * 1e9)))
+        message.poses.append(pose)
+    return message

@@ -11,7 +11,7 @@ from typing import Callable
 
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -41,9 +41,12 @@ def message_class(type_name: str) -> type:
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
-def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
+             threads: int = 1) -> int:
     """Create the node, spin it until SIGINT or shutdown, and clean up (Jazzy idiom).
 
+    `threads` > 1 spins a MultiThreadedExecutor, for nodes whose long service calls must
+    not stall their other callbacks (those sit in separate callback groups).
     A configuration or parameter error is reported on stderr as one line and gives exit
     code 2 instead of a traceback.
     """
@@ -51,7 +54,12 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     node = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        if threads > 1:
+            executor = MultiThreadedExecutor(num_threads=threads)
+            executor.add_node(node)
+            executor.spin()
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, ValueError, InvalidParameterValueException) as error:

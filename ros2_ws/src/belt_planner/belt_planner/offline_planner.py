@@ -97,12 +97,18 @@ class OfflinePlanner:
                                 f'outside the planning joint limits')
         board, evaluator = self.board_with_target_at(base_p_target)
         last = self.config.timesteps - 1
-        # Waypoints move with the target pulley: they are given relative to the board's.
-        shift = board.target_pulley.board_p_center - self.board.target_pulley.board_p_center
-        placed = tuple((int(round(w.fraction * last)),
-                        board.base_T_board[:3, :3] @ (w.board_xyz + shift)
-                        + board.base_T_board[:3, 3])
-                       for w in (waypoints or self.config.waypoints))
+        waypoints = waypoints or self.config.waypoints
+        if board is not self.board:
+            # Waypoints move with the target pulley, then slide radially back to the belt
+            # stretch they had on the nominal board: the moved pulley changes the stretch.
+            shift = board.target_pulley.board_p_center - self.board.target_pulley.board_p_center
+            nominal, moved = BeltModel(self.board), BeltModel(board)
+            waypoints = tuple(Waypoint(w.fraction, self.project_to_elongation(
+                w.board_xyz + shift,
+                float(nominal.state(self.to_base(w.board_xyz)).elongation[0]), moved))
+                for w in waypoints)
+        placed = tuple((int(round(w.fraction * last)), self.to_base(w.board_xyz))
+                       for w in waypoints)
         steps = [t for t, _ in placed]
         if len(set(steps)) != len(steps) or min(steps) < 1 or max(steps) >= last:
             raise PlanningError(f'waypoints fall on timesteps {steps}: more timesteps needed')
@@ -177,21 +183,33 @@ class OfflinePlanner:
         """
         config, belt = self.config, BeltModel(self.board)
         low_fraction, high_fraction = config.batch.force_fractions
-        hub = self.board.start_pulley.board_p_center[:2]
         placed = []
         for waypoint in config.waypoints:
             point = waypoint.board_xyz + rng.uniform(-1.0, 1.0, 3) * config.batch.spread
             fraction = rng.uniform(low_fraction, high_fraction)
             force = config.force_lower + fraction * (config.force_upper - config.force_lower)
-            target = config.hunt_crossley.elongation_for_force(force)
-            radial = point[:2] - hub
-
-            def excess(scale: float) -> float:
-                moved = np.append(hub + scale * radial, point[2])
-                base_p = self.board.base_T_board[:3, :3] @ moved + self.board.base_T_board[:3, 3]
-                return float(belt.state(base_p).elongation[0]) - target
-
-            scale = brentq(excess, 0.2, 3.0, xtol=1e-9)
+            elongation = config.hunt_crossley.elongation_for_force(force)
             placed.append(Waypoint(waypoint.fraction,
-                                   np.append(hub + scale * radial, point[2])))
+                                   self.project_to_elongation(point, elongation, belt)))
         return tuple(placed)
+
+    def to_base(self, board_p: np.ndarray) -> np.ndarray:
+        return self.board.base_T_board[:3, :3] @ board_p + self.board.base_T_board[:3, 3]
+
+    def project_to_elongation(self, board_p: np.ndarray, elongation: float,
+                              belt: BeltModel) -> np.ndarray:
+        """Slide a board-frame point along the plate, radially from the looped pulley's
+        axis, to where the belt held there has the given elongation."""
+        hub = self.board.start_pulley.board_p_center[:2]
+        radial = board_p[:2] - hub
+
+        def excess(scale: float) -> float:
+            moved = np.append(hub + scale * radial, board_p[2])
+            return float(belt.state(self.to_base(moved)).elongation[0]) - elongation
+
+        try:
+            scale = brentq(excess, 0.2, 3.0, xtol=1e-9)
+        except ValueError:
+            raise PlanningError(f'no point along {np.round(board_p, 4).tolist()} (board frame) '
+                                f'stretches the belt by {elongation * 1000:.2f} mm') from None
+        return np.append(hub + scale * radial, board_p[2])

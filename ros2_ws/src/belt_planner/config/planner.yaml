@@ -7,7 +7,7 @@ path:
   velocity_scale: 0.3      # fraction of the joint velocity limits a path may use
 force:                     # belt force band kept along the whole path (N)
   lower: 1.0
-  upper: 30.0
+  upper: 35.0
 hunt_crossley:             # F = k d^beta + lam d^beta d_dot; `identify` writes this section
   k: 1500.0                # N/m^beta
   beta: 1.0

@@ -1,7 +1,8 @@
 """The graph's main job in simulation: plan, follow and record one path on the sim UR10e.
 
 Starts the node processes (sim, hybrid_controller, planner, recorder), calls the plan
-service for a gripper pose above the target pulley, lets the controller follow the plan
+service with the target pulley as goal (a belt-force-constrained path over it into its
+groove plane), lets the controller follow the plan
 while the recorder writes an MCAP episode, reads the bag back with two independent readers
 and reports tracking figures as JSON. This grows into the end-to-end experiment.
 
@@ -31,7 +32,6 @@ from belt_description.process_graph import NodeProcess
 from belt_description.ros_helpers import STATE_SUBSCRIBER_QOS
 from belt_description.task_board import load_task_board
 
-GOAL_HEIGHT_ABOVE_GROOVE = 0.06  # m: over the target pulley, clear of its flange
 
 
 def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
@@ -101,8 +101,9 @@ def run(output_dir: Path, timeout: float) -> dict:
              NodeProcess('belt_planner', 'planner'),
              NodeProcess('demo_recorder', 'recorder', {'output_dir': str(bags)})]
     kinematics, board = Kinematics(), load_task_board()
-    goal = kinematics.frame_pose(kinematics.config.home)
-    goal[:3, 3] = board.base_T_pulley(board.target)[:3, 3] + [0, 0, GOAL_HEIGHT_ABOVE_GROOVE]
+    # The plan's goal is the target pulley; the planner works out where the gripper ends.
+    base_T_pulley = board.base_T_pulley(board.target)
+    gripper_goal = board.base_p_goal
 
     rclpy.init()
     client = DemoClient()
@@ -121,7 +122,7 @@ def run(output_dir: Path, timeout: float) -> dict:
 
         request = GetPlan.Request()
         request.goal.header.frame_id = kinematics.config.base_frame
-        request.goal.pose = matrix_to_pose(goal)
+        request.goal.pose = matrix_to_pose(base_T_pulley)
         plan = client.call(GetPlan, '/planner/plan', request, timeout).plan
         if not plan.poses:
             raise RuntimeError('the planner found no plan; see logs/planner.log')
@@ -133,7 +134,7 @@ def run(output_dir: Path, timeout: float) -> dict:
         while time.monotonic() < deadline:
             client.spin_for(0.2)
             if (len(client.tool_positions) > 50
-                    and np.linalg.norm(client.tool_positions[-1] - goal[:3, 3]) < 5e-4):
+                    and np.linalg.norm(client.tool_positions[-1] - gripper_goal) < 5e-4):
                 break
         client.spin_for(0.5)  # settle
         measured = np.array(client.tool_positions)
@@ -144,7 +145,7 @@ def run(output_dir: Path, timeout: float) -> dict:
         summary = {
             'plan_waypoints': len(plan.poses),
             'tool_pose_samples': int(len(measured)),
-            'final_position_error_mm': float(np.linalg.norm(measured[-1] - goal[:3, 3]) * 1e3),
+            'final_position_error_mm': float(np.linalg.norm(measured[-1] - gripper_goal) * 1e3),
             'path_deviation_rms_mm': float(np.sqrt(np.mean(deviation ** 2)) * 1e3),
             'path_deviation_max_mm': float(np.max(deviation) * 1e3),
             'bag': str(bag),

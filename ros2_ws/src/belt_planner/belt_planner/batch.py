@@ -1,0 +1,171 @@
+"""Batch generation of offline paths through randomised waypoints, written as a rosbag2 bag.
+
+Path i of a batch with seed s uses the random stream `default_rng([s, i])`, so a path
+depends only on (seed, i): the batch is reproducible whatever the number of workers or
+the order they finish in. Paths are solved in worker processes (spawned, so a caller
+holding DDS threads is never forked) and written in index order, each successful path as
+three messages with the same log time and header stamp, `first_stamp_ns` (in the custom
+metadata) plus i milliseconds:
+- `/offline/trajectory` trajectory_msgs/JointTrajectory, the timed joint path;
+- `/offline/path` nav_msgs/Path, the gripper poses stamped at their times;
+- `/offline/forces` std_msgs/Float64MultiArray, the predicted belt force per timestep (N).
+The bag's custom metadata holds the seed, counts and the planner settings.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from belt_description.bags import BagWriter
+from belt_description.joint_path import JointPath
+from belt_description.messages import joint_path_to_message, path_message, time_message
+from belt_description.robot import load_robot_config
+from belt_planner.offline_planner import OfflinePlanner
+from belt_planner.planner_config import PlannerConfig
+from belt_planner.problem import PlanningError
+
+TOPICS = {'/offline/trajectory': 'trajectory_msgs/msg/JointTrajectory',
+          '/offline/path': 'nav_msgs/msg/Path',
+          '/offline/forces': 'std_msgs/msg/Float64MultiArray'}
+# Batch bags hold results, like the planner's latched topics: reliable, transient local.
+BATCH_QOS = ('- history: keep_last\n  depth: 1\n  reliability: reliable\n'
+             '  durability: transient_local\n  deadline: {sec: 0, nsec: 0}\n'
+             '  lifespan: {sec: 0, nsec: 0}\n  liveliness: automatic\n'
+             '  liveliness_lease_duration: {sec: 0, nsec: 0}\n'
+             '  avoid_ros_namespace_conventions: false\n')
+
+
+@dataclass(frozen=True)
+class PathResult:
+    index: int
+    success: bool
+    message: str
+    times: np.ndarray
+    positions: np.ndarray
+    gripper_poses: np.ndarray
+    forces: np.ndarray
+    solve_time: float
+
+
+@dataclass(frozen=True)
+class BatchSummary:
+    bag: Path
+    requested: int
+    written: int
+    failures: dict[int, str]
+    wall_time: float
+    solve_times: list[float]
+
+
+_worker_planner: OfflinePlanner | None = None
+_worker_start: np.ndarray | None = None
+
+
+def _init_worker(config: PlannerConfig, q_start: np.ndarray) -> None:
+    global _worker_planner, _worker_start
+    _worker_planner, _worker_start = OfflinePlanner(config), q_start
+
+
+def plan_indexed(planner: OfflinePlanner, q_start: np.ndarray, seed: int,
+                 index: int) -> PathResult:
+    """Path `index` of the batch with `seed`: its waypoints drawn from (seed, index)."""
+    rng = np.random.default_rng([seed, index])
+    try:
+        plan = planner.plan(q_start, waypoints=planner.random_waypoints(rng))
+    except PlanningError as error:
+        empty = np.zeros((0,))
+        return PathResult(index, False, str(error), empty, empty, empty, empty, 0.0)
+    return PathResult(index, plan.success, plan.message, plan.path.times, plan.path.positions,
+                      plan.gripper_poses, plan.forces, plan.solve_time)
+
+
+def _plan_in_worker(seed: int, index: int) -> PathResult:
+    return plan_indexed(_worker_planner, _worker_start, seed, index)
+
+
+def forces_message(forces: np.ndarray) -> Float64MultiArray:
+    message = Float64MultiArray(data=[float(f) for f in forces])
+    message.layout.dim.append(MultiArrayDimension(label='timestep_force_n', size=len(forces),
+                                                  stride=len(forces)))
+    return message
+
+
+def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | str, *,
+                   count: int | None = None, seed: int | None = None,
+                   workers: int | None = None,
+                   progress: Callable[[int, int, int], None] | None = None) -> BatchSummary:
+    """Plan `count` randomised paths from `q_start` and write the successful ones to a bag.
+
+    `progress(done, written, total)` is called after each path. Raises BagError if the
+    bag cannot be created; failed paths are listed in the summary, never written.
+    """
+    count = config.batch.count if count is None else count
+    seed = config.batch.seed if seed is None else seed
+    workers = config.batch.workers if workers is None else workers
+    if count < 1 or workers < 1:
+        raise ValueError(f'count and workers must be at least 1, got {count}, {workers}')
+    started = time.perf_counter()
+    robot = load_robot_config()
+    base_ns = time.time_ns()
+    metadata = {'generator': 'belt_planner.batch', 'seed': str(seed), 'requested': str(count),
+                'first_stamp_ns': str(base_ns),
+                'planner_settings': json.dumps({
+                    'timesteps': config.timesteps,
+                    'force_band_n': [config.force_lower, config.force_upper],
+                    'hunt_crossley': [config.hunt_crossley.k, config.hunt_crossley.beta,
+                                      config.hunt_crossley.lam]})}
+    failures: dict[int, str] = {}
+    solve_times: list[float] = []
+    written = 0
+    with BagWriter(Path(output), custom_metadata=metadata) as bag:
+        for topic, msgtype in TOPICS.items():
+            bag.add_topic(topic, msgtype, BATCH_QOS)
+
+        def record(result: PathResult, done: int) -> None:
+            nonlocal written
+            solve_times.append(result.solve_time)
+            if result.success:
+                write_path(bag, result, robot.joint_names, robot.base_frame,
+                           base_ns + result.index * 1_000_000)
+                written += 1
+            else:
+                failures[result.index] = result.message
+            if progress:
+                progress(done, written, count)
+
+        if workers == 1:
+            planner = OfflinePlanner(config)
+            for index in range(count):
+                record(plan_indexed(planner, q_start, seed, index), index + 1)
+        else:
+            context = multiprocessing.get_context('spawn')
+            with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                                     initargs=(config, q_start)) as pool:
+                futures = [pool.submit(_plan_in_worker, seed, index) for index in range(count)]
+                # Collected in index order, so the bag's order never depends on the workers.
+                for done, future in enumerate(futures, start=1):
+                    record(future.result(), done)
+    return BatchSummary(Path(output), count, written, failures, time.perf_counter() - started,
+                        solve_times)
+
+
+def write_path(bag: BagWriter, result: PathResult, joint_names: tuple[str, ...],
+               frame_id: str, stamp_ns: int) -> None:
+    """The three messages of one path, tied together by log time and header stamp."""
+    trajectory = joint_path_to_message(JointPath(result.times, result.positions), joint_names)
+    trajectory.header.stamp = time_message(stamp_ns)
+    trajectory.header.frame_id = frame_id
+    path = path_message(result.gripper_poses, result.times, frame_id, stamp_ns)
+    bag.write('/offline/trajectory', stamp_ns, serialize_message(trajectory))
+    bag.write('/offline/path', stamp_ns, serialize_message(path))
+    bag.write('/offline/forces', stamp_ns, serialize_message(forces_message(result.forces)))
