@@ -23,10 +23,9 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from belt_description.bags import BagWriter
+from belt_description.bags import LATCHED_QOS, BagWriter, serialize_cdr
 from belt_description.joint_path import JointPath
 from belt_description.messages import joint_path_to_message, path_message, time_message
 from belt_description.robot import load_robot_config
@@ -37,12 +36,6 @@ from belt_planner.problem import PlanningError
 TOPICS = {'/offline/trajectory': 'trajectory_msgs/msg/JointTrajectory',
           '/offline/path': 'nav_msgs/msg/Path',
           '/offline/forces': 'std_msgs/msg/Float64MultiArray'}
-# Batch bags hold results, like the planner's latched topics: reliable, transient local.
-BATCH_QOS = ('- history: keep_last\n  depth: 1\n  reliability: reliable\n'
-             '  durability: transient_local\n  deadline: {sec: 0, nsec: 0}\n'
-             '  lifespan: {sec: 0, nsec: 0}\n  liveliness: automatic\n'
-             '  liveliness_lease_duration: {sec: 0, nsec: 0}\n'
-             '  avoid_ros_namespace_conventions: false\n')
 
 
 @dataclass(frozen=True)
@@ -129,7 +122,7 @@ def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | st
     written = 0
     with BagWriter(Path(output), custom_metadata=metadata) as bag:
         for topic, msgtype in TOPICS.items():
-            bag.add_topic(topic, msgtype, BATCH_QOS)
+            bag.add_topic(topic, msgtype, [LATCHED_QOS])  # results, like ~/path
 
         def record(result: PathResult, done: int) -> None:
             nonlocal written
@@ -166,6 +159,6 @@ def write_path(bag: BagWriter, result: PathResult, joint_names: tuple[str, ...],
     trajectory.header.stamp = time_message(stamp_ns)
     trajectory.header.frame_id = frame_id
     path = path_message(result.gripper_poses, result.times, frame_id, stamp_ns)
-    bag.write('/offline/trajectory', stamp_ns, serialize_message(trajectory))
-    bag.write('/offline/path', stamp_ns, serialize_message(path))
-    bag.write('/offline/forces', stamp_ns, serialize_message(forces_message(result.forces)))
+    bag.write('/offline/trajectory', stamp_ns, serialize_cdr(trajectory))
+    bag.write('/offline/path', stamp_ns, serialize_cdr(path))
+    bag.write('/offline/forces', stamp_ns, serialize_cdr(forces_message(result.forces)))

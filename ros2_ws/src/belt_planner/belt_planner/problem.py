@@ -80,6 +80,10 @@ class PathEvaluator:
         self.pair_joints = [collision_model.geometryObjects[p.first].parentJoint
                             for p in collision_model.collisionPairs]
 
+    def reset(self) -> None:
+        """Forget coal's warm-start guesses, so a solve depends on its inputs only."""
+        self.collision_data = self.collision_model.createData()
+
     def evaluate(self, Q: np.ndarray, jacobians: bool, d_check: float) -> PathState:
         T, dof = Q.shape
         positions, z_axes = np.zeros((T, 3)), np.zeros((T, 3))
@@ -139,6 +143,7 @@ class BeltPathProblem:
 
     def __init__(self, evaluator: PathEvaluator, config: PlannerConfig, task: BeltTask) -> None:
         self.evaluator = evaluator
+        evaluator.reset()
         self.config = config
         self.task = task
         self.belt = BeltModel(task.board)

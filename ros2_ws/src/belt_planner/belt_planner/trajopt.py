@@ -186,9 +186,9 @@ class SequentialConvexOptimizer:
                      max_iter=self.settings.osqp_max_iter, polishing=True,
                      warm_starting=True, verbose=False)
         solver.warm_start(x=np.concatenate([x0] + warm_slacks))
-        result = solver.solve()
-        if result.info.status_val not in (osqp.constant('OSQP_SOLVED'),
-                                          osqp.constant('OSQP_SOLVED_INACCURATE')):
+        result = solver.solve(raise_error=False)
+        if result.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED,
+                                          osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
             return None
         x = np.clip(result.x[:n], box_low, box_high)
         # Model merit: cost plus the linearised violations at x (what the slacks equal at
