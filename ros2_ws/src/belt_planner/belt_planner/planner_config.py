@@ -23,6 +23,7 @@ SCALAR_RANGES: dict[str, tuple[float, float, bool, str]] = {
     'path.nominal_duration': (0.5, 120.0, False, 's, path duration unless the velocity '
                               'limit needs longer'),
     'path.velocity_scale': (0.01, 1.0, False, 'fraction of the joint velocity limits'),
+    'path.length_weight': (1e-3, 1e9, False, 'weight of the joint path length cost'),
     'force.lower': (0.0, 500.0, False, 'N, least belt force along the path'),
     'force.upper': (0.0, 500.0, False, 'N, largest belt force along the path'),
     'hunt_crossley.k': (1e-6, 1e9, False, 'N/m^beta, Hunt-Crossley stiffness'),
@@ -88,6 +89,7 @@ class PlannerConfig:
     timesteps: int
     nominal_duration: float
     velocity_scale: float
+    length_weight: float
     force_lower: float
     force_upper: float
     hunt_crossley: HuntCrossley
@@ -169,6 +171,7 @@ def build_config(values: dict[str, float | int | str], waypoints: tuple[Waypoint
         timesteps=int(values['path.timesteps']),
         nominal_duration=float(values['path.nominal_duration']),
         velocity_scale=float(values['path.velocity_scale']),
+        length_weight=float(values['path.length_weight']),
         force_lower=float(values['force.lower']), force_upper=float(values['force.upper']),
         hunt_crossley=hunt_crossley,
         d_safe=float(values['collision.d_safe']), d_check=float(values['collision.d_check']),

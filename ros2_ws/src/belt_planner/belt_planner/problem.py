@@ -1,7 +1,10 @@
 """The belt task as a TrajOpt problem: variables, cost, bounds and nonconvex constraints.
 
 Variables: the joint configurations q_0 ... q_{T-1} (driver order), flattened. Cost:
-the joint-space path length `sum_t |q_{t+1} - q_t|^2`. Hard: q_0 = start, joint limits
+the joint-space path length `w sum_t |q_{t+1} - q_t|^2`, its weight w set against the
+penalty coefficients below (w = 1e4: a 1e-3 rad^2 longer path costs what a 1 cm waypoint
+miss does at the first penalty; weighting the cost up from 1 cut OSQP's iterations six-fold
+on the benchmark tasks, because the subproblems are then less like linear programmes). Hard: q_0 = start, joint limits
 (and the trust box, added by the optimiser). Penalised, linearised at each iterate:
 - `waypoint`, `goal`: the gripper point at its timestep equals the target (equalities);
 - `orientation`: the tool z axis stays within `max_tilt` of straight down into the board
@@ -131,11 +134,11 @@ class PathEvaluator:
                          closest)
 
 
-def path_length_hessian(timesteps: int, dof: int) -> sp.csc_matrix:
-    """P with 1/2 x^T P x = sum_t |q_{t+1} - q_t|^2 for x = Q.ravel()."""
+def path_length_hessian(timesteps: int, dof: int, weight: float = 1.0) -> sp.csc_matrix:
+    """P with 1/2 x^T P x = weight * sum_t |q_{t+1} - q_t|^2 for x = Q.ravel()."""
     difference = sp.diags([-np.ones(timesteps - 1), np.ones(timesteps - 1)], [0, 1],
                           shape=(timesteps - 1, timesteps))
-    return sp.csc_matrix(2.0 * sp.kron(difference.T @ difference, sp.eye(dof)))
+    return sp.csc_matrix(2.0 * weight * sp.kron(difference.T @ difference, sp.eye(dof)))
 
 
 class BeltPathProblem:
@@ -152,7 +155,7 @@ class BeltPathProblem:
         self.lower = np.tile(kinematics.lower, self.T)
         self.upper = np.tile(kinematics.upper, self.T)
         self.lower[:self.dof] = self.upper[:self.dof] = task.q_start
-        self.cost_hessian = path_length_hessian(self.T, self.dof)
+        self.cost_hessian = path_length_hessian(self.T, self.dof, config.length_weight)
         self.dt = config.nominal_duration / (self.T - 1)
         self.board_R_base = task.board.base_T_board[:3, :3].T
         self.lower_band_elongation = config.hunt_crossley.elongation_for_force(

@@ -43,6 +43,10 @@ class SolverSettings:
     osqp_eps_abs: float = 1e-4
     osqp_eps_rel: float = 1e-6
     osqp_max_iter: int = 10000
+    # OSQP's own Ruiz equilibration fights the row normalisation done here (measured: 4x
+    # more ADMM iterations and less accurate answers on belt tasks), so it is off.
+    osqp_scaling: int = 0
+    proximal_weight: float = 0.0        # adds prox/2 |x - x0|^2 + prox/2 |s|^2 to each QP
 
     def __post_init__(self) -> None:
         if not (0.0 < self.trust_shrink < 1.0 < self.trust_expand):
@@ -174,8 +178,9 @@ class SequentialConvexOptimizer:
             weights.append(penalty * block.coefficient * norms)
             warm_slacks.append(block.violations / norms)
             offset += m
-        P = sp.block_diag([self.P, sp.csc_matrix((slack_total, slack_total))], format='csc')
-        q = np.concatenate([np.zeros(n)] + weights)
+        prox = self.settings.proximal_weight
+        P = sp.block_diag([self.P + prox * sp.eye(n), prox * sp.eye(slack_total)], format='csc')
+        q = np.concatenate([-prox * x0] + weights)
         A = sp.vstack([sp.eye(n + slack_total)] + A_rows, format='csc')
         lower = np.concatenate([box_low, np.zeros(slack_total)]
                                + [np.full(len(u), -np.inf) for u in upper_rows])
@@ -183,7 +188,8 @@ class SequentialConvexOptimizer:
         solver = osqp.OSQP()
         solver.setup(P, q, A, lower, upper,
                      eps_abs=self.settings.osqp_eps_abs, eps_rel=self.settings.osqp_eps_rel,
-                     max_iter=self.settings.osqp_max_iter, polishing=True,
+                     max_iter=self.settings.osqp_max_iter, scaling=self.settings.osqp_scaling,
+                     polishing=True,
                      warm_starting=True, verbose=False)
         solver.warm_start(x=np.concatenate([x0] + warm_slacks))
         result = solver.solve(raise_error=False)

@@ -5,6 +5,7 @@ path:
   timesteps: 50            # joint configurations per path (T), start included
   nominal_duration: 8.0    # s, the path's duration unless the velocity limit needs longer
   velocity_scale: 0.3      # fraction of the joint velocity limits a path may use
+  length_weight: 10000.0   # cost = weight * sum of squared joint steps (see problem.py)
 force:                     # belt force band kept along the whole path (N)
   lower: 1.0
   upper: 35.0
