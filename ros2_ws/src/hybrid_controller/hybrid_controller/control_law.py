@@ -1,0 +1,218 @@
+"""The hybrid position/force control law, one 500 Hz cycle at a time (pure: no rclpy).
+
+Task frame: a rotation `base_R_task` (fixed, or supplied per cycle) whose three axes are
+split by the selection vector S (1 = position-controlled, 0 = force-controlled).
+- Position axes follow the reference plus a compliant offset x from an admittance
+  `M x_dd + D x_d + K x = F_ext`: an external push moves the tool (K = 0 lets a person
+  move it freely along the axis; K > 0 pulls it back to the reference).
+- Force axes move the tool at `v = kp (F - F_set) + ki integral(F - F_set)`, so the force
+  the environment exerts on the tool settles at the set-point; the integral is clamped and
+  frozen while the speed saturates (anti-windup).
+- Orientation follows the reference.
+The commanded tool pose becomes joint position targets by damped least-squares
+differential IK on the previous command, clamped to the Cartesian speed limit, the joint
+velocity limits and the joint position limits, so no command step ever exceeds
+`velocity_limit * dt`.
+
+The wrist wrench is low-pass filtered (first order), its bias is removed (`tare`) and the
+gravity of the payload below the sensor (mass, centre of mass in the tool frame) is
+compensated before it enters the law; an expected interaction wrench (e.g. the belt's
+pull predicted by the belt model) can be subtracted as well.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from belt_description.kinematics import Kinematics
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+def _vector3(value, name: str, minimum: float = -math.inf) -> np.ndarray:
+    array = np.asarray(value, dtype=float).reshape(-1)
+    if array.shape != (3,) or not np.all(np.isfinite(array)) or np.any(array < minimum):
+        raise ValueError(f'{name} must be 3 finite numbers >= {minimum}, got {value!r}')
+    return array
+
+
+@dataclass(frozen=True)
+class ControlGains:
+    """Gains and limits of the law; every vector is per task axis (x, y, z)."""
+    selection: np.ndarray = field(default_factory=lambda: np.ones(3))    # 1 position, 0 force
+    mass: np.ndarray = field(default_factory=lambda: np.full(3, 10.0))       # kg
+    damping: np.ndarray = field(default_factory=lambda: np.full(3, 300.0))   # N s/m
+    stiffness: np.ndarray = field(default_factory=lambda: np.full(3, 500.0))  # N/m
+    force_kp: np.ndarray = field(default_factory=lambda: np.full(3, 0.002))  # m/s per N
+    force_ki: np.ndarray = field(default_factory=lambda: np.full(3, 0.01))   # m/s per N s
+    force_integral_limit: float = 5.0        # N s
+    position_gain: float = 250.0             # 1/s, commanded pose -> tool twist
+    orientation_gain: float = 50.0           # 1/s
+    max_linear_speed: float = 0.25           # m/s, of the commanded tool point
+    max_angular_speed: float = 1.0           # rad/s
+    max_compliant_offset: float = 0.10       # m, a push never moves the tool further
+    ik_damping: float = 0.01
+    wrench_cutoff_hz: float = 20.0
+
+    def __post_init__(self) -> None:
+        selection = _vector3(self.selection, 'selection')
+        if not np.all(np.isin(selection, (0.0, 1.0))):
+            raise ValueError(f'selection must hold 0 (force) or 1 (position), got {selection}')
+        object.__setattr__(self, 'selection', selection)
+        for name in ('mass', 'damping'):
+            value = _vector3(getattr(self, name), name)
+            if np.any(value <= 0.0):
+                raise ValueError(f'{name} must be positive, got {value}')
+            object.__setattr__(self, name, value)
+        for name in ('stiffness', 'force_kp', 'force_ki'):
+            object.__setattr__(self, name, _vector3(getattr(self, name), name, minimum=0.0))
+        for name in ('force_integral_limit', 'position_gain', 'orientation_gain',
+                     'max_linear_speed', 'max_angular_speed', 'max_compliant_offset',
+                     'ik_damping', 'wrench_cutoff_hz'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name} must be positive and finite, got {value}')
+
+
+@dataclass(frozen=True)
+class Payload:
+    """What hangs below the wrist sensor: its weight is not an external force."""
+    mass: float = 0.0                                            # kg
+    center_of_mass: np.ndarray = field(default_factory=lambda: np.zeros(3))  # tool frame, m
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the tool should do this cycle, in the robot base frame."""
+    position: np.ndarray                      # (3,) m
+    rotation: np.ndarray                      # (3, 3)
+    velocity: np.ndarray | None = None        # (3,) m/s feedforward
+    base_R_task: np.ndarray | None = None     # task frame, default the base frame
+    force_setpoint: np.ndarray | None = None  # (3,) N on the force axes, task frame
+    expected_wrench: np.ndarray | None = None  # (6,) base frame, subtracted from the sensor
+
+
+@dataclass(frozen=True)
+class CycleOutput:
+    q_command: np.ndarray        # (6,) joint targets
+    base_T_tool: np.ndarray      # measured tool pose (FK of the measured joints)
+    correction: np.ndarray       # (3,) measured tool position minus reference position
+    external_force: np.ndarray   # (3,) compensated external force on the tool, base frame
+    compliant_offset: np.ndarray  # (3,) task frame offset the law adds to the reference
+    speed_limited: bool          # the Cartesian speed limit cut this cycle's step
+
+
+class HybridControlLaw:
+    """State and step of the law; `reset` it from the measured joints before the first step."""
+
+    def __init__(self, kinematics: Kinematics, gains: ControlGains, dt: float,
+                 payload: Payload = Payload(), frame: str | None = None) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'dt must be positive, got {dt}')
+        self.kinematics = kinematics
+        self.gains = gains
+        self.dt = dt
+        self.payload = payload
+        self.frame = frame or kinematics.config.gripper_frame
+        self.velocity_step = kinematics.config.urdf_limits.velocity * dt
+        self.lower, self.upper = kinematics.lower, kinematics.upper
+        self._filter_alpha = 1.0 - math.exp(-2.0 * math.pi * gains.wrench_cutoff_hz * dt)
+        self.q_command: np.ndarray | None = None
+        self.reset_interaction()
+        self.bias = np.zeros(6)
+
+    def reset_interaction(self) -> None:
+        """Forget compliant offsets, force integrals and the filter (e.g. after a hold)."""
+        self.offset = np.zeros(3)          # task frame
+        self.offset_velocity = np.zeros(3)
+        self.force_integral = np.zeros(3)
+        self.filtered_wrench: np.ndarray | None = None
+
+    def reset(self, q_measured: np.ndarray) -> None:
+        self.q_command = np.clip(self.kinematics.check_configuration(q_measured),
+                                 self.lower, self.upper)
+        self.reset_interaction()
+
+    def gravity_wrench(self, base_R_tool: np.ndarray) -> np.ndarray:
+        """The payload's weight as the sensor reads it (tool frame force, torque)."""
+        force = base_R_tool.T @ (self.payload.mass * GRAVITY)
+        return np.concatenate([force, np.cross(self.payload.center_of_mass, force)])
+
+    def tare(self, wrench_tool: np.ndarray, q_measured: np.ndarray) -> None:
+        """Take the current reading (minus the payload's weight) as the sensor's bias."""
+        base_R_tool = self.kinematics.frame_pose(q_measured, self.frame)[:3, :3]
+        self.bias = np.asarray(wrench_tool, dtype=float) - self.gravity_wrench(base_R_tool)
+        self.filtered_wrench = None
+
+    def external_wrench(self, wrench_tool: np.ndarray, base_R_tool: np.ndarray) -> np.ndarray:
+        """Filtered, bias- and gravity-compensated wrench in the base frame (force, torque)."""
+        if self.filtered_wrench is None:
+            self.filtered_wrench = np.array(wrench_tool, dtype=float)
+        else:
+            self.filtered_wrench += self._filter_alpha * (wrench_tool - self.filtered_wrench)
+        tool = self.filtered_wrench - self.bias - self.gravity_wrench(base_R_tool)
+        return np.concatenate([base_R_tool @ tool[:3], base_R_tool @ tool[3:]])
+
+    def step(self, q_measured: np.ndarray, wrench_tool: np.ndarray,
+             reference: Reference) -> CycleOutput:
+        if self.q_command is None:
+            raise RuntimeError('reset() the law from the measured joints before stepping')
+        gains, dt = self.gains, self.dt
+        base_T_tool = self.kinematics.frame_pose(q_measured, self.frame)
+        external = self.external_wrench(np.asarray(wrench_tool, dtype=float),
+                                        base_T_tool[:3, :3])
+        if reference.expected_wrench is not None:
+            external = external - reference.expected_wrench
+        base_R_task = np.eye(3) if reference.base_R_task is None else reference.base_R_task
+        force_task = base_R_task.T @ external[:3]
+
+        position_axes = gains.selection == 1.0
+        # Admittance on the position axes (semi-implicit Euler, stable for these gains).
+        acceleration = (force_task - gains.damping * self.offset_velocity
+                        - gains.stiffness * self.offset) / gains.mass
+        admittance_velocity = self.offset_velocity + acceleration * dt
+        # PI force regulation on the force axes.
+        setpoint = (np.zeros(3) if reference.force_setpoint is None
+                    else np.asarray(reference.force_setpoint, dtype=float))
+        error = force_task - setpoint
+        force_velocity = gains.force_kp * error + gains.force_ki * self.force_integral
+        saturated = np.abs(force_velocity) > gains.max_linear_speed
+        force_velocity = np.clip(force_velocity, -gains.max_linear_speed,
+                                 gains.max_linear_speed)
+        # Anti-windup: integrate only while the output is not saturated, and clamp.
+        self.force_integral = np.where(
+            ~position_axes & ~saturated,
+            np.clip(self.force_integral + error * dt, -gains.force_integral_limit,
+                    gains.force_integral_limit), self.force_integral)
+        velocity = np.where(position_axes, admittance_velocity, force_velocity)
+        unclamped = self.offset + velocity * dt
+        self.offset = np.clip(unclamped, -gains.max_compliant_offset, gains.max_compliant_offset)
+        # At the offset limit the admittance stops there rather than pushing on.
+        self.offset_velocity = np.where(self.offset == unclamped, velocity, 0.0)
+
+        target = reference.position + base_R_task @ self.offset
+        command_pose = self.kinematics.frame_pose(self.q_command, self.frame)
+        feedforward = np.zeros(3) if reference.velocity is None else reference.velocity
+        linear = feedforward + gains.position_gain * (target - command_pose[:3, 3])
+        angular = gains.orientation_gain * pin.log3(reference.rotation @ command_pose[:3, :3].T)
+        speed = float(np.linalg.norm(linear))
+        speed_limited = speed > gains.max_linear_speed
+        if speed_limited:
+            linear *= gains.max_linear_speed / speed
+        spin = float(np.linalg.norm(angular))
+        if spin > gains.max_angular_speed:
+            angular *= gains.max_angular_speed / spin
+        jacobian = self.kinematics.frame_jacobian(self.q_command, self.frame)
+        twist = np.concatenate([linear, angular])
+        joint_velocity = jacobian.T @ np.linalg.solve(
+            jacobian @ jacobian.T + gains.ik_damping ** 2 * np.eye(6), twist)
+        step = np.clip(joint_velocity * dt, -self.velocity_step, self.velocity_step)
+        self.q_command = np.clip(self.q_command + step, self.lower, self.upper)
+        return CycleOutput(q_command=self.q_command.copy(), base_T_tool=base_T_tool,
+                           correction=base_T_tool[:3, 3] - reference.position,
+                           external_force=external[:3], compliant_offset=self.offset.copy(),
+                           speed_limited=speed_limited)
