@@ -8,6 +8,7 @@ know: a typo must not silently fall back to a default.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -142,3 +143,67 @@ class ConfigReader:
             raise self.error(key, f'must be >= {minimum}, got {value}')
         if maximum is not None and value > maximum:
             raise self.error(key, f'must be <= {maximum}, got {value}')
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One node setting: a `section.key` of a YAML file and a ROS parameter of that name.
+
+    kind: 'float', 'int', 'bool', 'str', or 'float[N]' / 'int[N]' for fixed-size arrays;
+    numbers (and array elements) must lie in [minimum, maximum].
+    """
+    kind: str
+    minimum: float = -math.inf
+    maximum: float = math.inf
+    description: str = ''
+    read_only: bool = False
+
+    @property
+    def length(self) -> int | None:
+        return int(self.kind[self.kind.index('[') + 1:-1]) if '[' in self.kind else None
+
+    @property
+    def element(self) -> str:
+        return self.kind.split('[')[0]
+
+
+def check_setting(source: Path | str, name: str, setting: Setting, value: Any) -> Any:
+    """`value` validated against `setting` (ConfigError naming source and name otherwise)."""
+    reader = ConfigReader(source, {name: value})
+    if setting.kind == 'bool':
+        if not isinstance(value, bool):
+            raise reader.error(name, f'must be true or false, got {value!r}')
+        return value
+    if setting.kind == 'str':
+        return reader.string(name)
+    if setting.length is not None:
+        if (not isinstance(value, Sequence) or isinstance(value, str)
+                or len(value) != setting.length):
+            raise reader.error(name, f'must be a list of {setting.length} numbers, got {value!r}')
+        items = [check_setting(source, f'{name}[{index}]', Setting(setting.element,
+                                                                    setting.minimum,
+                                                                    setting.maximum), item)
+                 for index, item in enumerate(value)]
+        return items
+    if setting.kind == 'int':
+        return reader.integer(name, minimum=setting.minimum, maximum=setting.maximum)
+    return reader.number(name, minimum=setting.minimum, maximum=setting.maximum)
+
+
+def read_settings_file(path: Path | str, settings: Mapping[str, Setting]
+                       ) -> tuple[dict[str, Any], ConfigReader]:
+    """Every `section.key` of `settings` from a YAML file, validated; unknown keys refused.
+
+    Returns the values by dotted name and the file's reader, from which the caller reads
+    any structured data that is not a parameter, then calls `finish()` on it.
+    """
+    reader = load_yaml(path)
+    values: dict[str, Any] = {}
+    sections: dict[str, ConfigReader] = {}
+    for name, setting in settings.items():
+        section_name, key = name.split('.')
+        section = sections.setdefault(section_name, reader.section(section_name))
+        values[name] = check_setting(path, name, setting, section.raw(key))
+    for section in sections.values():
+        section.finish()
+    return values, reader

@@ -6,16 +6,18 @@ Kept apart from the pure modules of this package, which never import rclpy.
 from __future__ import annotations
 
 import importlib
+import math
 import sys
-from typing import Callable
+from typing import Any, Callable, Mapping
 
 import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from belt_description.config import ConfigError
+from belt_description.config import ConfigError, Setting, check_setting
 
 # Results that late joiners must still get (plans, descriptions): the last one, kept.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -70,3 +72,30 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def declare_settings(node: Node, settings: Mapping[str, Setting],
+                     defaults: Mapping[str, Any]) -> None:
+    """Declare each setting as a parameter of its dotted name, default and range."""
+    for name, setting in settings.items():
+        descriptor = ParameterDescriptor(description=setting.description,
+                                         read_only=setting.read_only)
+        bounded = math.isfinite(setting.minimum) and math.isfinite(setting.maximum)
+        if bounded and setting.kind == 'int':
+            descriptor.integer_range = [IntegerRange(from_value=int(setting.minimum),
+                                                     to_value=int(setting.maximum), step=1)]
+        elif bounded and setting.kind == 'float':
+            descriptor.floating_point_range = [FloatingPointRange(from_value=setting.minimum,
+                                                                  to_value=setting.maximum)]
+        node.declare_parameter(name, defaults[name], descriptor)
+
+
+def current_settings(node: Node, settings: Mapping[str, Setting]) -> dict[str, Any]:
+    """The parameters' current values, validated like the file's (ConfigError if not)."""
+    values = {}
+    for name, setting in settings.items():
+        value = node.get_parameter(name).value
+        if setting.length is not None:
+            value = list(value)
+        values[name] = check_setting(f'parameters of {node.get_name()}', name, setting, value)
+    return values

@@ -29,7 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -41,11 +41,12 @@ from belt_description.bags import BagError
 from belt_description.config import ConfigError
 from belt_description.kinematics import IkOptions
 from belt_description.messages import joint_path_to_message, path_message, pose_to_matrix
-from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS, run_node
+from belt_description.ros_helpers import (LATCHED_QOS, STATE_SUBSCRIBER_QOS, current_settings,
+                                          declare_settings, run_node)
 from belt_planner.batch import forces_message, generate_batch
 from belt_planner.offline_planner import OfflinePlanner
-from belt_planner.planner_config import (SCALAR_RANGES, STRING_SETTINGS, PlannerConfig,
-                                         build_config, default_config_path, read_settings)
+from belt_planner.planner_config import (SETTINGS, PlannerConfig, build_config,
+                                         default_config_path, read_settings)
 from belt_planner.problem import PlanningError
 
 # The target pulley's axis must be the board normal, as the belt model assumes.
@@ -63,18 +64,7 @@ class PlannerNode(Node):
             description='planner YAML whose values are the defaults of every setting',
             read_only=True))
         settings, self._waypoints = read_settings(self.get_parameter('config_file').value)
-        for name, (minimum, maximum, is_integer, description) in SCALAR_RANGES.items():
-            descriptor = ParameterDescriptor(description=description)
-            if is_integer:
-                descriptor.integer_range = [IntegerRange(from_value=int(minimum),
-                                                         to_value=int(maximum), step=1)]
-            else:
-                descriptor.floating_point_range = [FloatingPointRange(from_value=minimum,
-                                                                      to_value=maximum)]
-            self.declare_parameter(name, settings[name], descriptor)
-        for name, description in STRING_SETTINGS.items():
-            self.declare_parameter(name, settings[name],
-                                   ParameterDescriptor(description=description))
+        declare_settings(self, SETTINGS, settings)
         self.planner = OfflinePlanner(self._config())  # refuses inconsistent settings
         self.robot = self.planner.kinematics.config
         self._current_q: np.ndarray | None = None
@@ -97,9 +87,8 @@ class PlannerNode(Node):
                                f'{self.planner.config.force_upper}] N')
 
     def _config(self) -> PlannerConfig:
-        values = {name: self.get_parameter(name).value
-                  for name in list(SCALAR_RANGES) + list(STRING_SETTINGS)}
-        return build_config(values, self._waypoints, 'planner parameters')
+        return build_config(current_settings(self, SETTINGS), self._waypoints,
+                            'planner parameters')
 
     def _on_joint_state(self, message: JointState) -> None:
         try:

@@ -1,8 +1,8 @@
 """The planner's configuration: config/planner.yaml as validated dataclasses (no rclpy).
 
-Every scalar setting has a dotted name (`force.upper`) and a range in `SCALAR_RANGES`; the
-node declares each as a ROS parameter with that range and the file's value as default,
-so a setting can come from the file, a parameter file or `-p force.upper:=25.0` alike.
+Every scalar setting has a dotted name (`force.upper`) and a range in `SETTINGS`; the node
+declares each as a ROS parameter with that range and the file's value as default, so a
+setting can come from the file, a parameter file or `-p force.upper:=25.0` alike.
 """
 
 from __future__ import annotations
@@ -12,51 +12,52 @@ from pathlib import Path
 
 import numpy as np
 
-from belt_description.config import ConfigError, ConfigReader, load_yaml
+from belt_description.config import (ConfigError, ConfigReader, Setting, check_setting,
+                                     read_settings_file)
 from belt_description.paths import share_file
 from belt_planner.belt_model import HuntCrossley
 from belt_planner.trajopt import SolverSettings
 
-# name: (minimum, maximum, is_integer, description)
-SCALAR_RANGES: dict[str, tuple[float, float, bool, str]] = {
-    'path.timesteps': (3, 500, True, 'joint configurations per path (T)'),
-    'path.nominal_duration': (0.5, 120.0, False, 's, path duration unless the velocity '
-                              'limit needs longer'),
-    'path.velocity_scale': (0.01, 1.0, False, 'fraction of the joint velocity limits'),
-    'path.length_weight': (1e-3, 1e9, False, 'weight of the joint path length cost'),
-    'force.lower': (0.0, 500.0, False, 'N, least belt force along the path'),
-    'force.upper': (0.0, 500.0, False, 'N, largest belt force along the path'),
-    'hunt_crossley.k': (1e-6, 1e9, False, 'N/m^beta, Hunt-Crossley stiffness'),
-    'hunt_crossley.beta': (0.1, 5.0, False, 'Hunt-Crossley exponent'),
-    'hunt_crossley.lam': (-1e9, 1e9, False, 'N s/m^(beta+1), Hunt-Crossley damping'),
-    'collision.d_safe': (0.0, 0.1, False, 'm, clearance kept to the board'),
-    'collision.d_check': (0.0, 0.5, False, 'm, pairs closer than this are linearised'),
-    'orientation.max_tilt': (0.0, 1.5, False, 'rad, tool z axis from straight down'),
-    'tolerances.waypoint': (1e-6, 0.05, False, 'm'),
-    'tolerances.goal': (1e-6, 0.05, False, 'm'),
-    'tolerances.force': (1e-6, 50.0, False, 'N'),
-    'tolerances.collision': (1e-6, 0.05, False, 'm'),
-    'tolerances.tilt': (1e-6, 0.5, False, 'sine of the tilt'),
-    'solver.trust_box': (1e-4, 3.0, False, 'rad, initial trust region half-width'),
-    'solver.min_trust_box': (1e-8, 0.1, False, 'rad'),
-    'solver.improve_ratio': (0.01, 0.99, False, 'accept steps above this true/model ratio'),
-    'solver.trust_shrink': (0.01, 0.99, False, ''),
-    'solver.trust_expand': (1.01, 10.0, False, ''),
-    'solver.initial_penalty': (1e-3, 1e6, False, 'mu0'),
-    'solver.penalty_scale': (1.01, 1e3, False, 'mu <- scale * mu'),
-    'solver.max_penalty_increases': (0, 20, True, ''),
-    'solver.max_iterations': (1, 1000, True, 'QP solves per penalty level'),
-    'solver.min_approx_improve': (1e-12, 1.0, False, ''),
-    'batch.count': (1, 100000, True, 'paths per batch'),
-    'batch.seed': (0, 2 ** 31 - 1, True, 'seed of the waypoint randomisation'),
-    'batch.workers': (1, 64, True, 'worker processes'),
-    'batch.spread_x': (0.0, 0.1, False, 'm, waypoint perturbation half-range'),
-    'batch.spread_y': (0.0, 0.1, False, 'm'),
-    'batch.spread_z': (0.0, 0.1, False, 'm'),
-    'batch.force_min_fraction': (0.0, 1.0, False, 'of the force band'),
-    'batch.force_max_fraction': (0.0, 1.0, False, 'of the force band'),
+# Every setting by dotted name: YAML section.key and ROS parameter alike.
+SETTINGS: dict[str, Setting] = {
+    'path.timesteps': Setting('int', 3, 500, 'joint configurations per path (T)'),
+    'path.nominal_duration': Setting('float', 0.5, 120.0, 's, path duration unless the '
+                                     'velocity limit needs longer'),
+    'path.velocity_scale': Setting('float', 0.01, 1.0, 'fraction of the joint velocity limits'),
+    'path.length_weight': Setting('float', 1e-3, 1e9, 'weight of the joint path length cost'),
+    'force.lower': Setting('float', 0.0, 500.0, 'N, least belt force along the path'),
+    'force.upper': Setting('float', 0.0, 500.0, 'N, largest belt force along the path'),
+    'hunt_crossley.k': Setting('float', 1e-6, 1e9, 'N/m^beta, Hunt-Crossley stiffness'),
+    'hunt_crossley.beta': Setting('float', 0.1, 5.0, 'Hunt-Crossley exponent'),
+    'hunt_crossley.lam': Setting('float', -1e9, 1e9, 'N s/m^(beta+1), Hunt-Crossley damping'),
+    'collision.d_safe': Setting('float', 0.0, 0.1, 'm, clearance kept to the board'),
+    'collision.d_check': Setting('float', 0.0, 0.5, 'm, pairs closer than this are linearised'),
+    'orientation.max_tilt': Setting('float', 0.0, 1.5, 'rad, tool z axis from straight down'),
+    'tolerances.waypoint': Setting('float', 1e-6, 0.05, 'm'),
+    'tolerances.goal': Setting('float', 1e-6, 0.05, 'm'),
+    'tolerances.force': Setting('float', 1e-6, 50.0, 'N'),
+    'tolerances.collision': Setting('float', 1e-6, 0.05, 'm'),
+    'tolerances.tilt': Setting('float', 1e-6, 0.5, 'sine of the tilt'),
+    'solver.trust_box': Setting('float', 1e-4, 3.0, 'rad, initial trust region half-width'),
+    'solver.min_trust_box': Setting('float', 1e-8, 0.1, 'rad'),
+    'solver.improve_ratio': Setting('float', 0.01, 0.99, 'accept above this true/model ratio'),
+    'solver.trust_shrink': Setting('float', 0.01, 0.99, ''),
+    'solver.trust_expand': Setting('float', 1.01, 10.0, ''),
+    'solver.initial_penalty': Setting('float', 1e-3, 1e6, 'mu0'),
+    'solver.penalty_scale': Setting('float', 1.01, 1e3, 'mu <- scale * mu'),
+    'solver.max_penalty_increases': Setting('int', 0, 20, ''),
+    'solver.max_iterations': Setting('int', 1, 1000, 'QP solves per penalty level'),
+    'solver.min_approx_improve': Setting('float', 1e-12, 1.0, ''),
+    'batch.count': Setting('int', 1, 100000, 'paths per batch'),
+    'batch.seed': Setting('int', 0, 2 ** 31 - 1, 'seed of the waypoint randomisation'),
+    'batch.workers': Setting('int', 1, 64, 'worker processes'),
+    'batch.spread_x': Setting('float', 0.0, 0.1, 'm, waypoint perturbation half-range'),
+    'batch.spread_y': Setting('float', 0.0, 0.1, 'm'),
+    'batch.spread_z': Setting('float', 0.0, 0.1, 'm'),
+    'batch.force_min_fraction': Setting('float', 0.0, 1.0, 'of the force band'),
+    'batch.force_max_fraction': Setting('float', 0.0, 1.0, 'of the force band'),
+    'batch.output_dir': Setting('str', description='directory that receives batch bags'),
 }
-STRING_SETTINGS = {'batch.output_dir': 'directory that receives batch bags'}
 
 
 @dataclass(frozen=True)
@@ -108,25 +109,13 @@ def default_config_path() -> Path:
 
 def read_settings(path: Path | str | None = None
                   ) -> tuple[dict[str, float | int | str], tuple[Waypoint, ...]]:
-    """The file's scalar settings by dotted name, and its waypoints."""
+    """The file's settings by dotted name, and its waypoints."""
     path = Path(path) if path is not None else default_config_path()
-    reader = load_yaml(path)
-    values: dict[str, float | int | str] = {}
-    sections: dict[str, ConfigReader] = {}
-    for name, (minimum, maximum, is_integer, _) in SCALAR_RANGES.items():
-        section_name, key = name.split('.')
-        section = sections.setdefault(section_name, reader.section(section_name))
-        values[name] = (section.integer(key, minimum=int(minimum), maximum=int(maximum))
-                        if is_integer else section.number(key, minimum=minimum, maximum=maximum))
-    for name in STRING_SETTINGS:
-        section_name, key = name.split('.')
-        values[name] = sections.setdefault(section_name, reader.section(section_name)).string(key)
-    for section in sections.values():
-        section.finish()
-    waypoints = []
+    values, reader = read_settings_file(path, SETTINGS)
     raw = reader.raw('waypoints')
     if not isinstance(raw, list) or not raw:
         raise reader.error('waypoints', 'must be a non-empty list of {fraction, board_xyz}')
+    waypoints = []
     for index, item in enumerate(raw):
         entry = ConfigReader(path, item if isinstance(item, dict) else {},
                              f'waypoints[{index}].')
@@ -147,10 +136,8 @@ def build_config(values: dict[str, float | int | str], waypoints: tuple[Waypoint
     def problem(name: str, text: str) -> ConfigError:
         return ConfigError(source, name, text)
 
-    for name, (minimum, maximum, is_integer, _) in SCALAR_RANGES.items():
-        value = values[name]
-        if not minimum <= value <= maximum or value != value:
-            raise problem(name, f'must be in [{minimum}, {maximum}], got {value}')
+    values = {name: check_setting(source, name, setting, values[name])
+              for name, setting in SETTINGS.items()}
     if values['force.lower'] > values['force.upper']:
         raise problem('force.lower', f'{values["force.lower"]} N exceeds force.upper '
                       f'({values["force.upper"]} N)')
@@ -158,7 +145,7 @@ def build_config(values: dict[str, float | int | str], waypoints: tuple[Waypoint
         raise problem('collision.d_check', 'must exceed collision.d_safe')
     if values['batch.force_min_fraction'] > values['batch.force_max_fraction']:
         raise problem('batch.force_min_fraction', 'exceeds batch.force_max_fraction')
-    solver_keys = [name.split('.')[1] for name in SCALAR_RANGES if name.startswith('solver.')]
+    solver_keys = [name.split('.')[1] for name in SETTINGS if name.startswith('solver.')]
     try:
         solver = SolverSettings(**{key: values[f'solver.{key}'] for key in solver_keys})
         hunt_crossley = HuntCrossley(k=float(values['hunt_crossley.k']),

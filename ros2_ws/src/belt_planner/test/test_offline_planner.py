@@ -105,7 +105,7 @@ def test_settings_are_validated():
     values, waypoints = read_settings()
     with pytest.raises(ConfigError, match='exceeds force.upper'):
         build_config({**values, 'force.lower': 50.0}, waypoints)
-    with pytest.raises(ConfigError, match=r'must be in \['):
+    with pytest.raises(ConfigError, match='path.timesteps: must be >= 3'):
         build_config({**values, 'path.timesteps': 1}, waypoints)
     with pytest.raises(ConfigError, match='unknown setting'):
         load_planner_config(overrides={'force.middle': 3.0})

@@ -1,0 +1,38 @@
+# hybrid_controller: every entry is a ROS parameter of the node with the same dotted name,
+# declared with the range in hybrid_controller/controller_config.py.
+loop:
+  rate_hz: 500.0                 # the UR e-Series real-time interface rate
+  auto_start: true               # follow each new reference as it arrives
+  require_wrench: true           # hold while the wrist wrench is missing or stale
+  tare_on_start: true            # take the wrench bias when a reference starts
+topics:
+  trajectory: /planner/trajectory   # trajectory_msgs/JointTrajectory reference
+  path: /planner/path               # nav_msgs/Path reference (poses stamped at their times)
+  wrench: /force_torque_sensor_broadcaster/wrench
+task:                            # task frame = base frame; per axis x, y, z
+  selection: [1, 1, 1]           # 1 position-controlled (with admittance), 0 force-controlled
+  force_setpoint: [0.0, 0.0, 0.0]  # N, on the force axes
+admittance:                      # M x_dd + D x_d + K x = F_ext on the position axes
+  mass: [10.0, 10.0, 10.0]       # kg
+  damping: [300.0, 300.0, 300.0]  # N s/m
+  stiffness: [500.0, 500.0, 500.0]  # N/m; 0 lets a person move the tool freely
+  max_offset: 0.10               # m
+force:                           # PI regulation on the force axes
+  kp: [0.002, 0.002, 0.002]      # m/s per N
+  ki: [0.01, 0.01, 0.01]         # m/s per N s
+  integral_limit: 5.0            # N s
+motion:
+  position_gain: 250.0           # 1/s
+  orientation_gain: 50.0         # 1/s
+  max_linear_speed: 0.25         # m/s
+  max_angular_speed: 1.0         # rad/s
+  ik_damping: 0.01
+sensor:
+  cutoff_hz: 20.0                # first-order low-pass of the wrist wrench
+  payload_mass: 0.5              # kg below the sensor (the gripper)
+  payload_com: [0.0, 0.0, 0.07]  # m, tool0 frame
+safety:
+  joint_state_timeout: 0.010     # s
+  wrench_timeout: 0.010          # s
+  wrench_limit: [80.0, 80.0, 80.0, 8.0, 8.0, 8.0]  # N, N m
+  max_reference_jump: 0.010      # m
