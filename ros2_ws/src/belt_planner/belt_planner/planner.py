@@ -54,6 +54,7 @@ MAX_AXIS_TILT = np.radians(5.0)
 QUATERNION_NORM_TOLERANCE = 1e-3
 # A /joint_states sample older than this is not the robot's current configuration.
 JOINT_STATE_MAX_AGE = 1.0  # s
+JOINT_STATE_WAIT = 2.0     # s a request without a start waits for the first state
 
 
 class PlannerNode(Node):
@@ -71,7 +72,8 @@ class PlannerNode(Node):
         self._current_stamp = 0.0
         self._batch_lock = threading.Lock()
         self.create_subscription(JointState, '/joint_states', self._on_joint_state,
-                                 STATE_SUBSCRIBER_QOS)
+                                 STATE_SUBSCRIBER_QOS,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
         self.trajectory_publisher = self.create_publisher(JointTrajectory, '~/trajectory',
                                                           LATCHED_QOS)
         self.path_publisher = self.create_publisher(PathMessage, '~/path', LATCHED_QOS)
@@ -100,8 +102,14 @@ class PlannerNode(Node):
             self._current_q, self._current_stamp = q, time.monotonic()
 
     def _current_configuration(self) -> np.ndarray:
+        # Right after start-up the first state may still be on its way (the subscription
+        # runs in its own callback group, so it arrives while this call waits).
+        deadline = time.monotonic() + JOINT_STATE_WAIT
+        while self._current_q is None and time.monotonic() < deadline:
+            time.sleep(0.01)
         if self._current_q is None:
-            raise PlanningError('no start pose given and no /joint_states received yet')
+            raise PlanningError(f'no start pose given and no /joint_states received within '
+                                f'{JOINT_STATE_WAIT:.0f} s')
         age = time.monotonic() - self._current_stamp
         if age > JOINT_STATE_MAX_AGE:
             raise PlanningError(f'no start pose given and the last /joint_states is '

@@ -6,8 +6,9 @@ loop:
   require_wrench: true           # hold while the wrist wrench is missing or stale
   tare_on_start: true            # take the wrench bias when a reference starts
 topics:
-  trajectory: /planner/trajectory   # trajectory_msgs/JointTrajectory reference
-  path: /planner/path               # nav_msgs/Path reference (poses stamped at their times)
+  reference: /planner/trajectory    # what to follow; /policy_server/trajectory for the policy
+  reference_type: trajectory        # trajectory (JointTrajectory) or path (nav_msgs/Path,
+                                    # poses stamped at their times)
   wrench: /force_torque_sensor_broadcaster/wrench
 task:                            # task frame = base frame; per axis x, y, z
   selection: [1, 1, 1]           # 1 position-controlled (with admittance), 0 force-controlled

@@ -114,16 +114,19 @@ class HybridControlLaw:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f'dt must be positive, got {dt}')
         self.kinematics = kinematics
-        self.gains = gains
         self.dt = dt
         self.payload = payload
         self.frame = frame or kinematics.config.gripper_frame
         self.velocity_step = kinematics.config.urdf_limits.velocity * dt
         self.lower, self.upper = kinematics.lower, kinematics.upper
-        self._filter_alpha = 1.0 - math.exp(-2.0 * math.pi * gains.wrench_cutoff_hz * dt)
+        self.set_gains(gains)
         self.q_command: np.ndarray | None = None
         self.reset_interaction()
         self.bias = np.zeros(6)
+
+    def set_gains(self, gains: ControlGains) -> None:
+        self.gains = gains
+        self._filter_alpha = 1.0 - math.exp(-2.0 * math.pi * gains.wrench_cutoff_hz * self.dt)
 
     def reset_interaction(self) -> None:
         """Forget compliant offsets, force integrals and the filter (e.g. after a hold)."""
@@ -157,14 +160,16 @@ class HybridControlLaw:
         tool = self.filtered_wrench - self.bias - self.gravity_wrench(base_R_tool)
         return np.concatenate([base_R_tool @ tool[:3], base_R_tool @ tool[3:]])
 
-    def step(self, q_measured: np.ndarray, wrench_tool: np.ndarray,
+    def step(self, q_measured: np.ndarray, wrench_tool: np.ndarray | None,
              reference: Reference) -> CycleOutput:
+        """One cycle; without a wrench (None) the law only tracks the reference."""
         if self.q_command is None:
             raise RuntimeError('reset() the law from the measured joints before stepping')
         gains, dt = self.gains, self.dt
         base_T_tool = self.kinematics.frame_pose(q_measured, self.frame)
-        external = self.external_wrench(np.asarray(wrench_tool, dtype=float),
-                                        base_T_tool[:3, :3])
+        external = (np.zeros(6) if wrench_tool is None else
+                    self.external_wrench(np.asarray(wrench_tool, dtype=float),
+                                         base_T_tool[:3, :3]))
         if reference.expected_wrench is not None:
             external = external - reference.expected_wrench
         base_R_task = np.eye(3) if reference.base_R_task is None else reference.base_R_task

@@ -97,7 +97,9 @@ def run(output_dir: Path, timeout: float) -> dict:
     (output_dir / 'logs').mkdir(exist_ok=True)
     bags = output_dir / 'bags'
     nodes = [NodeProcess('sim_bridge', 'sim'),
-             NodeProcess('hybrid_controller', 'hybrid_controller'),
+             # The sim publishes no wrist wrench yet (issue 4): do not wait for one.
+             NodeProcess('hybrid_controller', 'hybrid_controller',
+                         {'loop.require_wrench': False}),
              NodeProcess('belt_planner', 'planner'),
              NodeProcess('demo_recorder', 'recorder', {'output_dir': str(bags)})]
     kinematics, board = Kinematics(), load_task_board()

@@ -1,0 +1,115 @@
+"""The controller's configuration: config/controller.yaml as validated settings (no rclpy)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from belt_description.config import ConfigError, Setting, check_setting, read_settings_file
+from belt_description.paths import share_file
+from hybrid_controller.control_law import ControlGains, Payload
+from hybrid_controller.safety import SafetyLimits
+
+REFERENCE_TYPES = ('trajectory', 'path')
+SETTINGS: dict[str, Setting] = {
+    'loop.rate_hz': Setting('float', 50.0, 1000.0, 'control loop rate (Hz)', read_only=True),
+    'loop.auto_start': Setting('bool', description='follow each new reference on arrival'),
+    'loop.require_wrench': Setting('bool', description='hold while the wrench is stale'),
+    'loop.tare_on_start': Setting('bool', description='take the wrench bias at each start'),
+    'topics.reference': Setting('str', description='reference topic', read_only=True),
+    'topics.reference_type': Setting('str', description='trajectory (JointTrajectory) or path '
+                                     '(nav_msgs/Path)', read_only=True),
+    'topics.wrench': Setting('str', description='wrist WrenchStamped topic', read_only=True),
+    'task.selection': Setting('int[3]', 0, 1, '1 = position axis, 0 = force axis (x, y, z)'),
+    'task.force_setpoint': Setting('float[3]', -200.0, 200.0, 'N on the force axes'),
+    'admittance.mass': Setting('float[3]', 0.01, 1000.0, 'kg'),
+    'admittance.damping': Setting('float[3]', 0.01, 1e5, 'N s/m'),
+    'admittance.stiffness': Setting('float[3]', 0.0, 1e6, 'N/m (0: free)'),
+    'admittance.max_offset': Setting('float', 1e-4, 0.5, 'm'),
+    'force.kp': Setting('float[3]', 0.0, 1.0, 'm/s per N'),
+    'force.ki': Setting('float[3]', 0.0, 10.0, 'm/s per N s'),
+    'force.integral_limit': Setting('float', 1e-3, 1e3, 'N s'),
+    'motion.position_gain': Setting('float', 0.1, 1000.0, '1/s'),
+    'motion.orientation_gain': Setting('float', 0.1, 1000.0, '1/s'),
+    'motion.max_linear_speed': Setting('float', 1e-3, 2.0, 'm/s'),
+    'motion.max_angular_speed': Setting('float', 1e-3, 6.0, 'rad/s'),
+    'motion.ik_damping': Setting('float', 1e-6, 1.0, ''),
+    'sensor.cutoff_hz': Setting('float', 0.1, 250.0, 'wrench low-pass cutoff (Hz)'),
+    'sensor.payload_mass': Setting('float', 0.0, 20.0, 'kg below the sensor'),
+    'sensor.payload_com': Setting('float[3]', -0.5, 0.5, 'm, sensor frame'),
+    'safety.joint_state_timeout': Setting('float', 0.001, 1.0, 's'),
+    'safety.wrench_timeout': Setting('float', 0.001, 1.0, 's'),
+    'safety.wrench_limit': Setting('float[6]', 0.1, 1000.0, 'N, N m'),
+    'safety.max_reference_jump': Setting('float', 1e-4, 1.0, 'm'),
+}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    rate_hz: float
+    auto_start: bool
+    require_wrench: bool
+    tare_on_start: bool
+    reference_topic: str
+    reference_type: str           # 'trajectory' or 'path'
+    wrench_topic: str
+    force_setpoint: np.ndarray
+    gains: ControlGains
+    payload: Payload
+    safety: SafetyLimits
+
+
+def default_config_path() -> Path:
+    return share_file('config', 'controller.yaml', package='hybrid_controller')
+
+
+def read_settings(path: Path | str | None = None) -> dict[str, Any]:
+    values, reader = read_settings_file(path or default_config_path(), SETTINGS)
+    reader.finish()
+    return values
+
+
+def build_config(values: dict[str, Any], source: str = 'controller settings'
+                 ) -> ControllerConfig:
+    values = {name: check_setting(source, name, setting, values[name])
+              for name, setting in SETTINGS.items()}
+    if values['topics.reference_type'] not in REFERENCE_TYPES:
+        raise ConfigError(source, 'topics.reference_type',
+                          f'must be one of {REFERENCE_TYPES}, got {values["topics.reference_type"]!r}')
+    try:
+        gains = ControlGains(
+            selection=np.array(values['task.selection'], dtype=float),
+            mass=np.array(values['admittance.mass']),
+            damping=np.array(values['admittance.damping']),
+            stiffness=np.array(values['admittance.stiffness']),
+            force_kp=np.array(values['force.kp']), force_ki=np.array(values['force.ki']),
+            force_integral_limit=values['force.integral_limit'],
+            position_gain=values['motion.position_gain'],
+            orientation_gain=values['motion.orientation_gain'],
+            max_linear_speed=values['motion.max_linear_speed'],
+            max_angular_speed=values['motion.max_angular_speed'],
+            max_compliant_offset=values['admittance.max_offset'],
+            ik_damping=values['motion.ik_damping'], wrench_cutoff_hz=values['sensor.cutoff_hz'])
+        safety = SafetyLimits(wrench_limit=np.array(values['safety.wrench_limit']),
+                              joint_state_timeout=values['safety.joint_state_timeout'],
+                              wrench_timeout=values['safety.wrench_timeout'],
+                              max_reference_jump=values['safety.max_reference_jump'])
+    except ValueError as error:
+        raise ConfigError(source, 'gains', str(error)) from error
+    return ControllerConfig(
+        rate_hz=values['loop.rate_hz'], auto_start=values['loop.auto_start'],
+        require_wrench=values['loop.require_wrench'], tare_on_start=values['loop.tare_on_start'],
+        reference_topic=values['topics.reference'],
+        reference_type=values['topics.reference_type'],
+        wrench_topic=values['topics.wrench'],
+        force_setpoint=np.array(values['task.force_setpoint']), gains=gains,
+        payload=Payload(mass=values['sensor.payload_mass'],
+                        center_of_mass=np.array(values['sensor.payload_com'])),
+        safety=safety)
+
+
+def load_controller_config(path: Path | str | None = None) -> ControllerConfig:
+    return build_config(read_settings(path), str(path or default_config_path()))
