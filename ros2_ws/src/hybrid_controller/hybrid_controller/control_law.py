@@ -128,6 +128,10 @@ class HybridControlLaw:
         self.gains = gains
         self._filter_alpha = 1.0 - math.exp(-2.0 * math.pi * gains.wrench_cutoff_hz * self.dt)
 
+    def reset_filter(self) -> None:
+        """Restart the wrench filter from the next reading (after a pause in stepping)."""
+        self.filtered_wrench = None
+
     def reset_interaction(self) -> None:
         """Forget compliant offsets, force integrals and the filter (e.g. after a hold)."""
         self.offset = np.zeros(3)          # task frame
@@ -151,14 +155,19 @@ class HybridControlLaw:
         self.bias = np.asarray(wrench_tool, dtype=float) - self.gravity_wrench(base_R_tool)
         self.filtered_wrench = None
 
+    def compensated_wrench(self, wrench_tool: np.ndarray, base_R_tool: np.ndarray
+                           ) -> np.ndarray:
+        """Bias- and gravity-compensated wrench in the base frame (force, torque), unfiltered."""
+        tool = np.asarray(wrench_tool, dtype=float) - self.bias - self.gravity_wrench(base_R_tool)
+        return np.concatenate([base_R_tool @ tool[:3], base_R_tool @ tool[3:]])
+
     def external_wrench(self, wrench_tool: np.ndarray, base_R_tool: np.ndarray) -> np.ndarray:
-        """Filtered, bias- and gravity-compensated wrench in the base frame (force, torque)."""
+        """The compensated wrench through the low-pass filter: what the law acts on."""
         if self.filtered_wrench is None:
             self.filtered_wrench = np.array(wrench_tool, dtype=float)
         else:
             self.filtered_wrench += self._filter_alpha * (wrench_tool - self.filtered_wrench)
-        tool = self.filtered_wrench - self.bias - self.gravity_wrench(base_R_tool)
-        return np.concatenate([base_R_tool @ tool[:3], base_R_tool @ tool[3:]])
+        return self.compensated_wrench(self.filtered_wrench, base_R_tool)
 
     def step(self, q_measured: np.ndarray, wrench_tool: np.ndarray | None,
              reference: Reference) -> CycleOutput:

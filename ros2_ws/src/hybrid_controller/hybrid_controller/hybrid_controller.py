@@ -23,6 +23,7 @@ reference jump stays held until `~/start` or `~/hold false`.
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -51,7 +52,6 @@ from hybrid_controller.reference import ToolReference
 from hybrid_controller.safety import SafetyMonitor, vector_problem
 
 COMMAND_TOPIC = '/forward_position_controller/commands'
-LATCHED_FAULTS = ('beyond the limit', 'jumps')
 
 
 @dataclass
@@ -134,7 +134,11 @@ class HybridControllerNode(Node):
         self._followed_serial = 0
         self._reference_time = 0.0
         self._held_by_user = False
-        self._hold_reason: str | None = None
+        # A latched fault (force limit, reference jump) holds until ~/start or ~/hold false;
+        # an input fault (stale, NaN, wrongly sized) holds only while it lasts.
+        self._latched_fault: str | None = None
+        self._input_fault: str | None = None
+        self._last_logged: dict[str, float] = {}
         self._state = 'waiting for /joint_states'
         self._previous_reference: np.ndarray | None = None
         self._statistics = LoopStatistics()
@@ -266,7 +270,8 @@ class HybridControllerNode(Node):
             elif what == 'hold':
                 self._held_by_user = True
             elif what == 'resume':
-                self._held_by_user, self._hold_reason = False, None
+                self._held_by_user, self._latched_fault = False, None
+                self.law.reset_filter()  # readings from before the hold are stale
 
     def _start(self, inputs: Inputs) -> None:
         reference = inputs.reference
@@ -275,13 +280,13 @@ class HybridControllerNode(Node):
         problem = self.monitor.check_reference_step(tool, reference.sample(0.0).position,
                                                     'reference start (from the tool)')
         if problem:
-            self._following, self._hold_reason = None, problem
+            self._following, self._latched_fault = None, problem
             self.get_logger().error(f'not following: {problem}')
             return
         if self.config.tare_on_start and inputs.wrench is not None:
             self.law.tare(inputs.wrench, inputs.q)
         self._following, self._followed_serial = reference, inputs.reference_serial
-        self._reference_time, self._hold_reason, self._held_by_user = 0.0, None, False
+        self._reference_time, self._latched_fault, self._held_by_user = 0.0, None, False
         self._previous_reference = None
 
     def _cycle(self, now: float) -> None:
@@ -294,33 +299,34 @@ class HybridControllerNode(Node):
                                               inputs.wrench_time, self.config.require_wrench))
         if inputs.q is not None and inputs.q_problem is None:
             self._publish_tool_pose(inputs.q)
+        self._input_fault = fault
         if fault:
             self._hold(fault, latched=False)
             return
         if self._following is None:
-            self._state = 'idle: no reference' if self._hold_reason is None else \
-                f'holding: {self._hold_reason}'
+            self._state = ('idle: no reference' if self._latched_fault is None
+                           else f'holding: {self._latched_fault}')
             return
-        if self._held_by_user or (self._hold_reason and
-                                  any(key in self._hold_reason for key in LATCHED_FAULTS)):
+        if self._held_by_user or self._latched_fault:
             self._send(self.law.q_command)
-            self._state = 'holding: ' + (self._hold_reason or 'on request')
+            self._state = 'holding: ' + (self._latched_fault or 'on request')
             return
-        self._hold_reason = None
         sample = self._following.sample(self._reference_time)
         jump = self.monitor.check_reference_step(self._previous_reference, sample.position)
         if jump:
             self._hold(jump, latched=True)
             return
-        previous_command = self.law.q_command.copy()
+        if inputs.wrench is not None:
+            # The limit applies to each raw sample: the filter would delay a hold by cycles.
+            base_R_tool = self.kinematics.frame_pose(inputs.q)[:3, :3]
+            excess = self.monitor.check_wrench(self.law.compensated_wrench(inputs.wrench,
+                                                                           base_R_tool))
+            if excess:
+                self._hold(excess, latched=True)
+                return
         out = self.law.step(inputs.q, inputs.wrench, Reference(
             sample.position, sample.rotation, sample.velocity,
             force_setpoint=self.config.force_setpoint))
-        excess = self.monitor.check_wrench(np.concatenate([out.external_force, np.zeros(3)]))
-        if excess:
-            self.law.q_command = previous_command  # never act on a step that broke a limit
-            self._hold(excess, latched=True)
-            return
         self._send(out.q_command)
         self._publish_correction(out.correction)
         self._previous_reference = sample.position
@@ -328,13 +334,18 @@ class HybridControllerNode(Node):
         self._state = 'at the reference end' if sample.finished else 'following'
 
     def _hold(self, reason: str, latched: bool) -> None:
-        if latched:
-            if reason != self._hold_reason:
+        # Log each kind of fault when it starts, then at most once a second: input faults
+        # come and go with the machine's load.
+        kind = re.sub(r'[-+\d.]+', '#', reason)  # the reason without its numbers
+        now = time.monotonic()
+        if latched or now - self._last_logged.get(kind, -np.inf) > 1.0:
+            self._last_logged[kind] = now
+            if latched:
                 self.get_logger().error(f'holding until ~/start or ~/hold false: {reason}')
-        else:
-            # Input faults come and go with the load on the machine: at most one line a second.
-            self.get_logger().warn(f'holding: {reason}', throttle_duration_sec=1.0)
-        self._hold_reason = reason
+            else:
+                self.get_logger().warn(f'holding: {reason}')
+        if latched:
+            self._latched_fault = reason
         self._state = f'holding: {reason}'
         if self.law.q_command is not None and self._following is not None:
             self._send(self.law.q_command)  # stay where the arm was commanded to be
@@ -382,9 +393,12 @@ class HybridControllerNode(Node):
             try:
                 self._cycle(now)
             except Exception as error:  # a bug must hold the arm, not kill the loop
+                if not self.context.ok():
+                    break  # the context went down during the cycle: shutting down
                 self.get_logger().error(f'control cycle failed: {error!r}')
-                self._following, self._hold_reason = None, f'control cycle failed: {error!r}'
-                self._state = f'holding: {self._hold_reason}'
+                self._following = None
+                self._latched_fault = f'control cycle failed: {error!r}'
+                self._state = f'holding: {self._latched_fault}'
             compute = time.monotonic() - started
             statistics.computes.append(compute)
             statistics.cycles += 1
@@ -404,7 +418,9 @@ class HybridControllerNode(Node):
         status.level = DiagnosticStatus.WARN if self._state.startswith('holding') else \
             DiagnosticStatus.OK
         status.values = [KeyValue(key=key, value=f'{value:.6g}') for key, value in summary.items()]
-        status.values.append(KeyValue(key='hold_reason', value=self._hold_reason or ''))
+        reason = self._latched_fault or self._input_fault or (
+            'on request' if self._held_by_user else '')
+        status.values.append(KeyValue(key='hold_reason', value=reason))
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
