@@ -16,6 +16,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>coal</exec_depend>
+  <exec_depend>mcap</exec_depend>
+  <exec_depend>rosbags</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -24,6 +24,9 @@ setup(
     entry_points={
         'console_scripts': [
             'recorder = demo_recorder.recorder:main',
+            'player = demo_recorder.player:main',
+            'recover_bag = demo_recorder.recover_bag:main',
+            'export_dataset = demo_recorder.export_dataset:main',
         ],
     },
 )
