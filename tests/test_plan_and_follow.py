@@ -10,6 +10,7 @@ from nav_msgs.srv import GetPlan
 from belt_description.kinematics import Kinematics
 from belt_description.messages import matrix_to_pose, pose_to_matrix
 from belt_description.process_graph import NodeProcess, executable_path
+from demo_recorder.recorder import DEFAULT_TOPICS
 
 
 def plan(node, goal_matrix, start_matrix):
@@ -58,12 +59,12 @@ def test_demo_follows_the_plan_and_records_it(tmp_path):
     assert summary['tool_pose_samples'] > 100
     assert all(code == 0 for code in summary['exit_codes'].values())
     # The episode bag reads back identically through rosbags and the mcap library, with a
-    # connection for every configured topic. How many messages each topic keeps is not
-    # asserted: under this load the Python recorder still drops samples (see the summary's
-    # recorded_joint_states_hz), which the demo_recorder work is to fix and benchmark.
+    # connection for every configured topic that has a publisher in this graph, and the
+    # recorder keeps the sim's 500 Hz joint states (it used to drop samples above ~1500 msg/s).
     by_rosbags, by_mcap = summary['messages']['rosbags'], summary['messages']['mcap']
     assert {topic: n for topic, n in by_rosbags.items() if n} == by_mcap
-    assert set(by_rosbags) == {'/joint_states', '/forward_position_controller/commands',
-                               '/hybrid_controller/tool_pose', '/planner/trajectory',
-                               '/planner/path'}
+    assert {'/joint_states', '/hybrid_controller/tool_pose', '/planner/trajectory',
+            '/planner/path'} <= set(by_rosbags) <= set(DEFAULT_TOPICS)
     assert sum(by_mcap.values()) > 100
+    assert summary['recorded_joint_states_hz'] > 450.0
+    assert 'dropped 0' in summary['recorder']

@@ -10,7 +10,9 @@ import sys
 from typing import Callable
 
 import rclpy
+from rclpy import ok as context_ok
 from rclpy.exceptions import InvalidParameterValueException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -54,6 +56,12 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # SIGINT shuts the context down from rclpy's signal handler; if that lands while the
+        # executor builds its wait set, rclpy raises RCLError instead of
+        # ExternalShutdownException. That is a clean shutdown too; anything else is not.
+        if context_ok():
+            raise
     except (ConfigError, ValueError, InvalidParameterValueException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2

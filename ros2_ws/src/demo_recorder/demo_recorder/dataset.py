@@ -52,15 +52,19 @@ class DatasetError(ValueError):
 
 @dataclass
 class Stream:
-    """Samples of one topic: times (s, absolute) and values (n, k)."""
-    times: np.ndarray
+    """Samples of one topic: times (int64 ns since the epoch) and values (n, k)."""
+    times_ns: np.ndarray
     values: np.ndarray
     time_source: str  # 'header.stamp' or 'log_time'
     names: list[str] = field(default_factory=list)  # joint names for joint_states
 
     @property
     def max_gap(self) -> float:
-        return float(np.max(np.diff(self.times))) if len(self.times) > 1 else 0.0
+        return float(np.max(np.diff(self.times_ns))) * 1e-9 if len(self.times_ns) > 1 else 0.0
+
+    def seconds_after(self, origin_ns: int) -> np.ndarray:
+        # Relative first: float64 seconds since the epoch would only resolve ~0.2 us.
+        return (self.times_ns - origin_ns) * 1e-9
 
 
 def _stamp(header) -> int:
@@ -114,13 +118,12 @@ def read_stream(bag: Bag, name: str) -> Stream | None:
     times, values = times[order], values[order]
     _, last = np.unique(times[::-1], return_index=True)
     keep = len(times) - 1 - last
-    return Stream(times[keep] * 1e-9, values[keep],
+    return Stream(times[keep], values[keep],
                   'header.stamp' if use_stamps else 'log_time', joint_names)
 
 
-def _interpolate(stream: Stream, grid: np.ndarray) -> np.ndarray:
-    return np.column_stack([np.interp(grid, stream.times, column)
-                            for column in stream.values.T])
+def _interpolate(times: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.interp(grid, times, column) for column in values.T])
 
 
 def _slerp(times: np.ndarray, quaternions_xyzw: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -156,33 +159,35 @@ def episode_arrays(bag: Bag, rate_hz: float = DEFAULT_RATE_HZ) -> tuple[dict, di
     if 'tool_pose' not in streams:
         raise DatasetError(f'bag {bag.mcap_path} has no {TOOL_POSE_TOPIC} messages: no '
                            'corrected path to export')
-    start = max(stream.times[0] for stream in streams.values())
-    end = min(stream.times[-1] for stream in streams.values())
-    count = int(np.floor((end - start) * rate_hz + 1e-9)) + 1 if end >= start else 0
+    start_ns = max(int(stream.times_ns[0]) for stream in streams.values())
+    end = min(int(stream.times_ns[-1]) for stream in streams.values()) - start_ns
+    end *= 1e-9  # s after the grid's start
+    count = int(np.floor(end * rate_hz + 1e-9)) + 1 if end >= 0 else 0
     if count < 2:
         raise DatasetError(f'bag {bag.mcap_path}: its streams {sorted(streams)} overlap for '
-                           f'{max(end - start, 0.0):.4f} s, less than two samples at '
+                           f'{max(end, 0.0):.4f} s, less than two samples at '
                            f'{rate_hz} Hz')
-    grid = start + np.arange(count) / rate_hz
-    tool = streams['tool_pose']
-    arrays = {'t': grid - start, 't0_ns': np.int64(round(start * 1e9)),
-              'tool_position': _interpolate(Stream(tool.times, tool.values[:, :3], ''), grid),
-              'tool_orientation': _slerp(tool.times, tool.values[:, 3:], grid)}
+    grid = np.arange(count) / rate_hz  # s after start_ns
+    times = {name: stream.seconds_after(start_ns) for name, stream in streams.items()}
+    tool = streams['tool_pose'].values
+    arrays = {'t': grid, 't0_ns': np.int64(start_ns),
+              'tool_position': _interpolate(times['tool_pose'], tool[:, :3], grid),
+              'tool_orientation': _slerp(times['tool_pose'], tool[:, 3:], grid)}
     if 'correction' in streams:
-        arrays['correction'] = _interpolate(streams['correction'], grid)
+        arrays['correction'] = _interpolate(times['correction'],
+                                            streams['correction'].values, grid)
         arrays['offline_position'] = arrays['tool_position'] - arrays['correction']
-    for name in ('wrench', 'human_wrench'):
+    for name, key in (('wrench', 'wrench'), ('human_wrench', 'human_wrench'),
+                      ('joint_states', 'joint_positions')):
         if name in streams:
-            arrays[name] = _interpolate(streams[name], grid)
-    if 'joint_states' in streams:
-        arrays['joint_positions'] = _interpolate(streams['joint_states'], grid)
+            arrays[key] = _interpolate(times[name], streams[name].values, grid)
     path = planned_path(bag)
     if path is not None:
         arrays['planned_path_position'], arrays['planned_path_orientation'] = path
     entry = {
         'samples': count, 'rate_hz': rate_hz, 'duration_s': float(grid[-1] - grid[0]),
-        't0_ns': int(arrays['t0_ns']), 'arrays': sorted(arrays),
-        'streams': {name: {'topic': STREAMS[name][0], 'samples': len(stream.times),
+        't0_ns': start_ns, 'arrays': sorted(arrays),
+        'streams': {name: {'topic': STREAMS[name][0], 'samples': len(stream.times_ns),
                            'time_source': stream.time_source,
                            'max_gap_s': stream.max_gap} for name, stream in streams.items()},
         'joint_names': streams['joint_states'].names if 'joint_states' in streams else [],

@@ -7,9 +7,9 @@ every publisher is, transient-local only if every publisher is) and a deep queue
 that gain a publisher later are picked up by a rescan every 0.5 s. `~/stop` closes the
 bag and reports, per topic, the messages received and written.
 
-Log time is the receive time on the node clock (`use_sim_time:=true`: sim time from
-/clock), taken when the executor hands the message over, as rosbag2 does; publish time is
-the sender's source timestamp. Writing happens on a writer thread (`EpisodeWriter`) that
+Log time is the receive time on the node clock: the middleware's reception stamp on system
+time, the node clock when the executor hands the message over with `use_sim_time:=true`
+(sim time from /clock); publish time is the sender's source timestamp. Writing happens on a writer thread (`EpisodeWriter`) that
 flushes a complete chunk every `flush_period` s, so a crash loses at most that much.
 
 Episode metadata are the parameters `episode.path_id`, `episode.operator`, `episode.seed`,
@@ -157,9 +157,21 @@ class RecorderNode(Node):
             self._subscriptions.append(self.create_subscription(
                 message_type_class, topic,
                 lambda data, info, topic=topic: episode.submit(
-                    topic, self.get_clock().now().nanoseconds, info['source_timestamp'], data),
+                    topic, self._receive_time(info), info['source_timestamp'], data),
                 subscription_qos(publishers, self.queue_depth), raw=True))
             self.get_logger().info(f'recording {topic} ({message_type})')
+
+    def _receive_time(self, info: dict) -> int:
+        """Log time of a message: when it arrived, on the node clock.
+
+        On system time that is the middleware's reception stamp (taken when DDS received
+        the sample, so executor latency does not blur the recorded timing); on sim time it
+        is the node clock when the executor hands the message over, as rosbag2 records.
+        """
+        clock = self.get_clock()
+        if not clock.ros_time_is_active and info.get('received_timestamp'):
+            return info['received_timestamp']
+        return clock.now().nanoseconds
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response):
         if self._episode is None:

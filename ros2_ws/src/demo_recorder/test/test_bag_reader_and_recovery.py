@@ -11,7 +11,7 @@ from demo_recorder.bag_reader import BagReadError, read_bag
 from demo_recorder.recover_bag import main as recover_main
 from demo_recorder.recovery import recover_bag
 
-from conftest import write_episode
+from episode_bags import episode_bag, write_episode  # noqa: F401 (fixture)
 
 PER_TOPIC = 1000  # 2 s at 500 Hz
 
