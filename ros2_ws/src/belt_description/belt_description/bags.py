@@ -253,14 +253,19 @@ class BagWriter:
     def write(self, topic: str, log_time_ns: int, data: bytes | memoryview,
               publish_time_ns: int | None = None) -> None:
         """Write one message; `publish_time_ns` (the sender's stamp) defaults to the log time."""
+        # The hot path of every recorder: no per-call closures, no copy of bytes.
         try:
             channel = self._channel_ids[topic]
         except KeyError:
             raise BagError(f'bag {self.path}: topic {topic} was not added') from None
-        log_time_ns = int(log_time_ns)
-        self._guarded('writing', lambda: self._mcap.add_message(
-            channel, log_time_ns, bytes(data),
-            log_time_ns if publish_time_ns is None else int(publish_time_ns)))
+        if self._mcap is None:
+            raise BagError(f'bag {self.path} is closed')
+        try:
+            self._mcap.add_message(channel, log_time_ns,
+                                   data if isinstance(data, bytes) else bytes(data),
+                                   log_time_ns if publish_time_ns is None else publish_time_ns)
+        except OSError as error:
+            raise BagError(f'bag {self.path}: writing failed: {error}') from error
         self.counts[topic] += 1
         if self._start_ns is None or log_time_ns < self._start_ns:
             self._start_ns = log_time_ns

@@ -7,25 +7,21 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from belt_description.bags import BagWriter
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+from belt_description.bags import BagWriter, qos_profiles_yaml
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T = TYPESTORE.types
-QOS = """- history: unknown
-  depth: 0
-  reliability: reliable
-  durability: volatile
-  deadline:
-    sec: 9223372036
-    nsec: 854775807
-  lifespan:
-    sec: 9223372036
-    nsec: 854775807
-  liveliness: automatic
-  liveliness_lease_duration:
-    sec: 9223372036
-    nsec: 854775807
-  avoid_ros_namespace_conventions: false"""
+# What the recorder stores for a reliable volatile publisher (the text itself is checked
+# against Jazzy's in belt_description's test_bags.py).
+QOS = qos_profiles_yaml([QoSProfile(
+    history=HistoryPolicy.UNKNOWN, depth=0, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE, deadline=Duration(nanoseconds=2 ** 63 - 1),
+    lifespan=Duration(nanoseconds=2 ** 63 - 1), liveliness=LivelinessPolicy.AUTOMATIC,
+    liveliness_lease_duration=Duration(nanoseconds=2 ** 63 - 1))])
 LATCHED_QOS = QOS.replace('durability: volatile', 'durability: transient_local')
 START_NS = 1_700_000_000_000_000_000
 
