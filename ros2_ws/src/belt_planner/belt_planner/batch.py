@@ -25,10 +25,11 @@ from typing import Callable
 import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from belt_description.bags import LATCHED_QOS, BagWriter, serialize_cdr
+from belt_description.bags import BagWriter, qos_profiles_yaml, serialize_cdr
 from belt_description.joint_path import JointPath
 from belt_description.messages import joint_path_to_message, path_message, time_message
 from belt_description.robot import load_robot_config
+from belt_description.ros_helpers import LATCHED_QOS
 from belt_planner.offline_planner import OfflinePlanner
 from belt_planner.planner_config import PlannerConfig
 from belt_planner.problem import PlanningError
@@ -59,6 +60,9 @@ class BatchSummary:
     wall_time: float
     solve_times: list[float]
 
+
+# The batch holds results, offered like the planner's latched ~/path: reliable, transient.
+BATCH_QOS = qos_profiles_yaml([LATCHED_QOS])
 
 _worker_planner: OfflinePlanner | None = None
 _worker_start: np.ndarray | None = None
@@ -122,7 +126,7 @@ def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | st
     written = 0
     with BagWriter(Path(output), custom_metadata=metadata) as bag:
         for topic, msgtype in TOPICS.items():
-            bag.add_topic(topic, msgtype, [LATCHED_QOS])  # results, like ~/path
+            bag.add_topic(topic, msgtype, BATCH_QOS)
 
         def record(result: PathResult, done: int) -> None:
             nonlocal written
