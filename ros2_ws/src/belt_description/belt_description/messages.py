@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Pose, PoseStamped
 from nav_msgs.msg import Path
@@ -23,7 +24,8 @@ def pose_to_matrix(pose: Pose) -> np.ndarray:
 def matrix_to_pose(transform: np.ndarray) -> Pose:
     pose = Pose()
     pose.position.x, pose.position.y, pose.position.z = map(float, transform[:3, 3])
-    x, y, z, w = Rotation.from_matrix(transform[:3, :3]).as_quat()
+    # Pinocchio's conversion: a tenth of scipy's cost, and this runs at 500 Hz.
+    x, y, z, w = pin.Quaternion(np.asarray(transform[:3, :3], dtype=float)).coeffs()
     pose.orientation.x, pose.orientation.y = float(x), float(y)
     pose.orientation.z, pose.orientation.w = float(z), float(w)
     return pose

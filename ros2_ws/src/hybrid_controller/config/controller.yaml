@@ -2,6 +2,7 @@
 # declared with the range in hybrid_controller/controller_config.py.
 loop:
   rate_hz: 500.0                 # the UR e-Series real-time interface rate
+  state_divider: 1               # tool pose and correction every Nth cycle (1: 500 Hz)
   auto_start: true               # follow each new reference as it arrives
   require_wrench: true           # hold while the wrist wrench is missing or stale
   tare_on_start: true            # take the wrench bias when a reference starts

@@ -16,6 +16,8 @@ from hybrid_controller.safety import SafetyLimits
 REFERENCE_TYPES = ('trajectory', 'path')
 SETTINGS: dict[str, Setting] = {
     'loop.rate_hz': Setting('float', 50.0, 1000.0, 'control loop rate (Hz)', read_only=True),
+    'loop.state_divider': Setting('int', 1, 100, 'publish tool pose and correction every '
+                                  'Nth cycle'),
     'loop.auto_start': Setting('bool', description='follow each new reference on arrival'),
     'loop.require_wrench': Setting('bool', description='hold while the wrench is stale'),
     'loop.tare_on_start': Setting('bool', description='take the wrench bias at each start'),
@@ -50,6 +52,7 @@ SETTINGS: dict[str, Setting] = {
 @dataclass(frozen=True)
 class ControllerConfig:
     rate_hz: float
+    state_divider: int
     auto_start: bool
     require_wrench: bool
     tare_on_start: bool
@@ -100,7 +103,8 @@ def build_config(values: dict[str, Any], source: str = 'controller settings'
     except ValueError as error:
         raise ConfigError(source, 'gains', str(error)) from error
     return ControllerConfig(
-        rate_hz=values['loop.rate_hz'], auto_start=values['loop.auto_start'],
+        rate_hz=values['loop.rate_hz'], state_divider=values['loop.state_divider'],
+        auto_start=values['loop.auto_start'],
         require_wrench=values['loop.require_wrench'], tare_on_start=values['loop.tare_on_start'],
         reference_topic=values['topics.reference'],
         reference_type=values['topics.reference_type'],

@@ -52,6 +52,7 @@ from hybrid_controller.reference import ToolReference
 from hybrid_controller.safety import SafetyMonitor, vector_problem
 
 COMMAND_TOPIC = '/forward_position_controller/commands'
+WINDOW = 30000  # cycles the loop figures on /diagnostics cover
 
 
 @dataclass
@@ -75,8 +76,9 @@ class LoopStatistics:
     cycles: int = 0
 
     def summary(self, period: float) -> dict[str, float]:
-        periods = np.array(self.periods[-5000:]) if self.periods else np.zeros(1)
-        computes = np.array(self.computes[-5000:]) if self.computes else np.zeros(1)
+        """Figures over the last `WINDOW` cycles (60 s at 500 Hz)."""
+        periods = np.array(self.periods[-WINDOW:]) if self.periods else np.zeros(1)
+        computes = np.array(self.computes[-WINDOW:]) if self.computes else np.zeros(1)
         return {'rate_hz': float(1.0 / periods.mean()) if periods.mean() > 0 else 0.0,
                 'jitter_p99_ms': float(np.percentile(np.abs(periods - period), 99) * 1e3),
                 'overrun_fraction': self.overruns / max(self.cycles, 1),
@@ -142,6 +144,7 @@ class HybridControllerNode(Node):
         self._state = 'waiting for /joint_states'
         self._previous_reference: np.ndarray | None = None
         self._statistics = LoopStatistics()
+        self._cycle_count = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='control_loop', daemon=True)
         self._thread.start()
@@ -297,7 +300,9 @@ class HybridControllerNode(Node):
         fault = (inputs.q_problem or inputs.wrench_problem
                  or self.monitor.check_inputs(now, inputs.q, inputs.q_time, inputs.wrench,
                                               inputs.wrench_time, self.config.require_wrench))
-        if inputs.q is not None and inputs.q_problem is None:
+        self._cycle_count += 1
+        publish_state = self._cycle_count % self.config.state_divider == 0
+        if publish_state and inputs.q is not None and inputs.q_problem is None:
             self._publish_tool_pose(inputs.q)
         self._input_fault = fault
         if fault:
@@ -328,7 +333,8 @@ class HybridControllerNode(Node):
             sample.position, sample.rotation, sample.velocity,
             force_setpoint=self.config.force_setpoint))
         self._send(out.q_command)
-        self._publish_correction(out.correction)
+        if publish_state:
+            self._publish_correction(out.correction)
         self._previous_reference = sample.position
         self._reference_time += self.period
         self._state = 'at the reference end' if sample.finished else 'following'
@@ -402,8 +408,8 @@ class HybridControllerNode(Node):
             compute = time.monotonic() - started
             statistics.computes.append(compute)
             statistics.cycles += 1
-            if len(statistics.periods) > 20000:
-                del statistics.periods[:10000], statistics.computes[:10000]
+            if len(statistics.periods) > 2 * WINDOW:
+                del statistics.periods[:WINDOW], statistics.computes[:WINDOW]
             if not self.sim_time:
                 next_tick += self.period
                 if time.monotonic() > next_tick:

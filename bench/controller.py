@@ -1,0 +1,120 @@
+"""Controller loop timing: 60 s of the real `hybrid_controller` following a path on the sim.
+
+    python bench/controller.py --json out/bench/controller.json [--seconds 60]
+
+Starts the simulator (real time, 500 Hz), the recorder (recording the episode) and the
+controller as separate processes, gives the controller a slow reference to follow for the
+whole run, and reads the loop figures the controller reports on /diagnostics (last 60 s):
+p99 of |period - 2 ms|, the fraction of cycles that overran their slot, the median compute
+time of a cycle. The baseline, in the same run, is a 500 Hz rclpy executor timer in its own
+process (bench/timer_loop.py): the period jitter a timer-driven loop would have.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from belt_description.process_graph import NodeProcess
+from belt_description.robot import load_robot_config
+from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS
+
+HERE = Path(__file__).resolve().parent
+
+
+def slow_reference(seconds: float) -> JointTrajectory:
+    """A gentle back-and-forth of every joint around home, `seconds` long."""
+    config = load_robot_config()
+    message = JointTrajectory(joint_names=list(config.joint_names))
+    for t in np.arange(0.0, seconds + 1.0, 0.5):
+        q = config.home + 0.05 * np.sin(2 * np.pi * t / 20.0) * np.ones(6)
+        message.points.append(JointTrajectoryPoint(
+            positions=q.tolist(), time_from_start=Duration(sec=int(t),
+                                                           nanosec=int(round(t % 1 * 1e9)))))
+    return message
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--json', type=Path, required=True)
+    parser.add_argument('--seconds', type=float, default=60.0)
+    args = parser.parse_args(argv)
+    scratch = Path(tempfile.mkdtemp(prefix='bench_controller_'))
+    nodes = [NodeProcess('sim_bridge', 'sim', log_path=scratch / 'sim.log'),
+             NodeProcess('demo_recorder', 'recorder', {'output_dir': str(scratch / 'bags')},
+                         log_path=scratch / 'recorder.log'),
+             NodeProcess('hybrid_controller', 'hybrid_controller',
+                         log_path=scratch / 'controller.log')]
+    rclpy.init()
+    node = rclpy.create_node('bench_controller')
+    diagnostics: list[DiagnosticArray] = []
+    poses: list[float] = []
+    node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
+    node.create_subscription(PoseStamped, '/hybrid_controller/tool_pose',
+                             lambda m: poses.append(time.monotonic()), STATE_SUBSCRIBER_QOS)
+    reference = node.create_publisher(JointTrajectory, '/planner/trajectory', LATCHED_QOS)
+    baseline_json = scratch / 'timer.json'
+    try:
+        for process in nodes:
+            process.start()
+        deadline = time.monotonic() + 60.0
+        while not poses and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        if not poses:
+            raise RuntimeError(f'the controller never published a tool pose; logs in {scratch}')
+        client = node.create_client(Trigger, '/recorder/start')
+        client.wait_for_service(timeout_sec=20.0)
+        future = client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=20.0)
+        reference.publish(slow_reference(args.seconds + 10.0))
+        baseline = subprocess.Popen([sys.executable, str(HERE / 'timer_loop.py'), '--seconds',
+                                     str(args.seconds), '--json', str(baseline_json)])
+        print(f'[bench] following for {args.seconds:.0f} s with the sim and the recorder '
+              f'running', file=sys.stderr, flush=True)
+        end = time.monotonic() + args.seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        diagnostics.clear()
+        while not any(s.name == 'hybrid_controller: loop' for d in diagnostics for s in d.status):
+            rclpy.spin_once(node, timeout_sec=0.1)
+        status = next(s for d in reversed(diagnostics) for s in d.status
+                      if s.name == 'hybrid_controller: loop')
+        values = {kv.key: kv.value for kv in status.values}
+        baseline.wait(timeout=args.seconds + 60.0)
+        timer = json.loads(baseline_json.read_text())
+    finally:
+        for process in reversed(nodes):
+            process.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    figures = {
+        'period_jitter_p99_ms': float(values['jitter_p99_ms']),
+        'overrun_fraction': float(values['overrun_fraction']),
+        'compute_median_ms': float(values['compute_median_ms']),
+        'baseline_timer_jitter_p99_ms': timer['jitter_p99_ms'],
+        'controller_state': status.message,
+        'cycles': int(float(values['cycles'])),
+        'baseline_overrun_fraction': timer['overrun_fraction'],
+        'seconds': args.seconds,
+    }
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(figures, indent=2) + '\n')
+    print(json.dumps(figures, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
