@@ -15,11 +15,12 @@ from conftest import wait_until
 NODE_EXECUTABLES = {
     'sim_bridge': {'sim': 'sim'},
     'belt_planner': {'planner': 'planner'},
-    'hybrid_controller': {'hybrid_controller': 'hybrid_controller'},
+    'hybrid_controller': {'hybrid_controller': 'hybrid_controller', 'operator': 'operator'},
     'demo_recorder': {'recorder': 'recorder'},
     'bc_policy': {'policy_server': 'policy_server'},
 }
 TOOL_EXECUTABLES = {'sim_bridge': {'demo'}, 'belt_planner': {'generate_paths', 'identify'},
+                    'hybrid_controller': {'teleop'},
                     'demo_recorder': {'player', 'recover_bag', 'export_dataset'}}
 WORKSPACE_INSTALL = Path(__file__).resolve().parents[1] / 'ros2_ws' / 'install'
 

@@ -24,6 +24,8 @@ setup(
     entry_points={
         'console_scripts': [
             'hybrid_controller = hybrid_controller.hybrid_controller:main',
+            'operator = hybrid_controller.operator:main',
+            'teleop = hybrid_controller.teleop:main',
         ],
     },
 )

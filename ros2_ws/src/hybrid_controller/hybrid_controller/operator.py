@@ -1,0 +1,124 @@
+"""Node `operator`: the simulated person who corrects the path by pushing the tool.
+
+It reads the simulator's truth (`/sim/truth`, for the target pulley's real offset), the
+measured tool pose and the controller's live correction (so it sees the reference as
+tool minus correction), and publishes the push on `/human/wrench` (WrenchStamped, base
+frame), which the simulator applies to the tool; what the person intends is published on
+`~/intended_correction` (Vector3Stamped) for evaluation. The decision rule and the
+person's dynamics are in `operator_model.py`. It runs on the ROS clock, so in the
+simulator's fast mode (`use_sim_time`) it keeps sim time like everything else. It only
+pushes while the controller is following (a correction arrived within `stale_after`).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from belt_description.ros_helpers import (LATCHED_QOS, STATE_PUBLISHER_QOS,
+                                          STATE_SUBSCRIBER_QOS, run_node)
+from belt_description.task_board import load_task_board
+from hybrid_controller.operator_model import OperatorSettings, SimulatedOperator
+
+TRUTH_TOPIC = '/sim/truth'
+
+
+class OperatorNode(Node):
+
+    def __init__(self) -> None:
+        super().__init__('operator')
+        defaults = OperatorSettings()
+        self._settings_names = ['stiffness', 'integral_gain', 'damping', 'reaction_delay',
+                                'force_limit', 'noise_std', 'engage_height', 'full_height']
+        for name in self._settings_names:
+            self.declare_parameter(name, getattr(defaults, name), ParameterDescriptor(
+                description=f'operator {name} (see operator_model.py)', read_only=True,
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e4)]))
+        self.declare_parameter('rate_hz', 100.0, ParameterDescriptor(
+            description='push updates per second', read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=10.0, to_value=1000.0)]))
+        self.declare_parameter('seed', 0, ParameterDescriptor(
+            description='seed of the hand tremor', read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]))
+        self.declare_parameter('stale_after', 0.1, ParameterDescriptor(
+            description='s without a correction after which the person lets go',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)]))
+        settings = OperatorSettings(**{name: float(self.get_parameter(name).value)
+                                       for name in self._settings_names})
+        self.board = load_task_board()
+        self.base_p_groove = self.board.base_T_pulley(self.board.target)[:3, 3]
+        self._settings = settings
+        self.operator: SimulatedOperator | None = None
+        self._tool: np.ndarray | None = None
+        self._correction: np.ndarray | None = None
+        self._correction_time = -np.inf
+        self.wrench_publisher = self.create_publisher(WrenchStamped, '/human/wrench',
+                                                      STATE_PUBLISHER_QOS)
+        self.intended_publisher = self.create_publisher(Vector3Stamped, '~/intended_correction',
+                                                        STATE_PUBLISHER_QOS)
+        self.create_subscription(String, TRUTH_TOPIC, self._on_truth, LATCHED_QOS)
+        self.create_subscription(PoseStamped, '/hybrid_controller/tool_pose', self._on_tool,
+                                 STATE_SUBSCRIBER_QOS)
+        self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
+                                 self._on_correction, STATE_SUBSCRIBER_QOS)
+        self.create_timer(1.0 / self.get_parameter('rate_hz').value, self._update)
+        self.get_logger().info('waiting for the simulator truth on ' + TRUTH_TOPIC)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_truth(self, message: String) -> None:
+        try:
+            truth = json.loads(message.data)
+            offset = np.array(truth['target_offset_m'], dtype=float)
+            if offset.shape != (2,) or not np.all(np.isfinite(offset)):
+                raise ValueError(f'target_offset_m must be two numbers, got {offset}')
+        except (ValueError, KeyError, TypeError) as error:
+            self.get_logger().error(f'ignoring unusable truth: {error}')
+            return
+        base_offset = self.board.base_T_board[:3, :3] @ np.append(offset, 0.0)
+        self.operator = SimulatedOperator(self._settings, self.base_p_groove, base_offset,
+                                          int(self.get_parameter('seed').value))
+        self.get_logger().info(f'truth: the target pulley is off by '
+                               f'{np.round(offset * 1000, 2).tolist()} mm; correcting for it')
+
+    def _on_tool(self, message: PoseStamped) -> None:
+        p = message.pose.position
+        self._tool = np.array([p.x, p.y, p.z])
+
+    def _on_correction(self, message: Vector3Stamped) -> None:
+        v = message.vector
+        self._correction = np.array([v.x, v.y, v.z])
+        self._correction_time = self._now()
+
+    def _update(self) -> None:
+        now = self._now()
+        following = now - self._correction_time <= self.get_parameter('stale_after').value
+        if self.operator is None or self._tool is None or not following:
+            if self.operator is not None:
+                self.operator.reset()  # not guiding: hands off
+            return
+        reference = self._tool - self._correction
+        push, intended = self.operator.force(now, self._tool, reference)
+        stamp = self.get_clock().now().to_msg()
+        wrench = WrenchStamped()
+        wrench.header.stamp, wrench.header.frame_id = stamp, 'base_link'
+        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = map(float, push)
+        self.wrench_publisher.publish(wrench)
+        vector = Vector3Stamped()
+        vector.header = wrench.header
+        vector.vector.x, vector.vector.y, vector.vector.z = map(float, intended)
+        self.intended_publisher.publish(vector)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(OperatorNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,113 @@
+"""The simulated person who corrects an offline path by pushing the tool (pure: no rclpy).
+
+What the person wants. They know the cell as it really is (the simulator's truth): the
+target pulley sits `target_offset` away from where the planner believed it. The part of
+the path that matters is the last one, where the belt goes round the target pulley and
+into its groove; there the person wants the gripper shifted by that offset, so the belt
+is laid round the pulley where it really is. The intended correction is therefore
+`w(h) * target_offset` (in the plate plane), with w rising smoothly from 0 when the gripper
+is `engage_height` above the target's groove to 1 at `full_height`: high above the board a
+person lets the robot carry the belt as planned.
+
+How they push. Like a person guiding a robot by hand: they see where the tool is with a
+reaction delay, compare it with where they want it (the reference the robot follows, which
+they see as the tool minus the controller's correction, plus their intended correction),
+and push with an arm stiffness plus an integral term (they keep pushing until the tool is
+where they want it, whatever the controller's own stiffness or the belt's pull), minus
+damping of the tool's motion, with hand tremor as low-pass noise, never beyond their force
+limit. They act only through this force: the robot moves because its compliant
+controller yields to it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class OperatorSettings:
+    stiffness: float = 400.0        # N/m, a relaxed human arm guiding a tool
+    integral_gain: float = 1500.0   # N/(m s): they keep pushing until it is right
+    damping: float = 30.0           # N s/m
+    reaction_delay: float = 0.15    # s, visual-motor delay
+    force_limit: float = 30.0       # N
+    noise_std: float = 0.5          # N, hand tremor
+    noise_bandwidth: float = 5.0    # Hz
+    engage_height: float = 0.06     # m above the target groove: correcting starts
+    full_height: float = 0.02       # m: correcting fully
+    integral_limit: float = 20.0    # N, of the integral term's share of the force
+
+    def __post_init__(self) -> None:
+        for name in ('stiffness', 'integral_gain', 'damping', 'reaction_delay', 'force_limit',
+                     'noise_std', 'noise_bandwidth', 'integral_limit'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'operator {name} must be finite and >= 0, got {value}')
+        if not self.engage_height > self.full_height:
+            raise ValueError('engage_height must exceed full_height')
+
+
+def _smoothstep(x: float) -> float:
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+class SimulatedOperator:
+    """Force (base frame, N) the person applies to the tool at each update."""
+
+    def __init__(self, settings: OperatorSettings, base_p_groove: np.ndarray,
+                 base_offset: np.ndarray, seed: int = 0) -> None:
+        """`base_p_groove`: nominal target groove centre; `base_offset`: its true offset."""
+        self.settings = settings
+        self.base_p_groove = np.asarray(base_p_groove, dtype=float)
+        self.base_offset = np.asarray(base_offset, dtype=float)
+        self.rng = np.random.default_rng(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        self._seen: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        self._integral = np.zeros(3)
+        self._noise = np.zeros(3)
+        self._last_time: float | None = None
+        self._last_tool: np.ndarray | None = None
+
+    def intended_correction(self, base_p_tool: np.ndarray) -> np.ndarray:
+        settings = self.settings
+        height = float(base_p_tool[2] - self.base_p_groove[2])
+        weight = _smoothstep((settings.engage_height - height)
+                             / (settings.engage_height - settings.full_height))
+        return weight * self.base_offset
+
+    def force(self, t: float, base_p_tool: np.ndarray, base_p_reference: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """(push force, intended correction) at time t, from what the person sees now."""
+        settings = self.settings
+        tool, reference = np.asarray(base_p_tool, float), np.asarray(base_p_reference, float)
+        self._seen.append((t, tool, reference))
+        # What they react to is what they saw reaction_delay ago.
+        while len(self._seen) > 1 and self._seen[1][0] <= t - settings.reaction_delay:
+            self._seen.popleft()
+        _, seen_tool, seen_reference = self._seen[0]
+        dt = 0.0 if self._last_time is None else max(t - self._last_time, 0.0)
+        velocity = (np.zeros(3) if self._last_tool is None or dt == 0.0
+                    else (tool - self._last_tool) / dt)
+        self._last_time, self._last_tool = t, tool
+        intended = self.intended_correction(seen_tool)
+        error = seen_reference + intended - seen_tool
+        self._integral = np.clip(self._integral + settings.integral_gain * error * dt,
+                                 -settings.integral_limit, settings.integral_limit)
+        if dt > 0.0:
+            alpha = 1.0 - math.exp(-2.0 * math.pi * settings.noise_bandwidth * dt)
+            # Scaled so the filtered noise keeps its standard deviation.
+            drive = self.rng.normal(0.0, settings.noise_std, 3) * math.sqrt((2 - alpha) / alpha)
+            self._noise += alpha * (drive - self._noise)
+        push = settings.stiffness * error + self._integral - settings.damping * velocity
+        push = push + self._noise
+        magnitude = float(np.linalg.norm(push))
+        if magnitude > settings.force_limit:
+            push *= settings.force_limit / magnitude
+        return push, intended

@@ -1,0 +1,104 @@
+"""Node `teleop`: push the (simulated) arm from the keyboard.
+
+    ros2_ws/install/hybrid_controller/lib/hybrid_controller/teleop [--ros-args -p force:=10.0]
+
+Keys (in the terminal that runs it): w/s push along +x/-x of the robot base, a/d along
++y/-y, r/f along +z/-z, space lets go, +/- change the force, q quits. A key pushes for
+`hold` seconds, so holding it down (key repeat) keeps pushing and releasing it lets go. The
+push goes to `/human/wrench` (WrenchStamped, base frame) at 50 Hz, which the simulator
+applies to the tool, as a person's hand would; the compliant controller yields to it.
+"""
+
+from __future__ import annotations
+
+import select
+import sys
+import termios
+import threading
+import time
+import tty
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from belt_description.ros_helpers import STATE_PUBLISHER_QOS, run_node
+
+KEYS = {'w': (0, 1.0), 's': (0, -1.0), 'a': (1, 1.0), 'd': (1, -1.0), 'r': (2, 1.0),
+        'f': (2, -1.0)}
+
+
+class TeleopNode(Node):
+
+    def __init__(self) -> None:
+        super().__init__('teleop')
+        self.declare_parameter('force', 10.0, ParameterDescriptor(
+            description='N per key press',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=30.0)]))
+        self.declare_parameter('hold', 0.4, ParameterDescriptor(
+            description='s a key press keeps pushing',
+            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=5.0)]))
+        if not sys.stdin.isatty():
+            raise ValueError('teleop reads keys from a terminal; stdin is not one')
+        self.publisher = self.create_publisher(WrenchStamped, '/human/wrench',
+                                               STATE_PUBLISHER_QOS)
+        self._push = np.zeros(3)
+        self._until = 0.0
+        self._lock = threading.Lock()
+        self._terminal = termios.tcgetattr(sys.stdin)
+        threading.Thread(target=self._read_keys, daemon=True).start()
+        self.create_timer(0.02, self._publish)
+        print(__doc__.split('\n\n')[2], flush=True)
+
+    def _read_keys(self) -> None:
+        tty.setcbreak(sys.stdin.fileno())
+        try:
+            while True:
+                ready, _, _ = select.select([sys.stdin], [], [], 0.1)
+                if not ready:
+                    continue
+                key = sys.stdin.read(1)
+                force = self.get_parameter('force').value
+                with self._lock:
+                    if key in KEYS:
+                        axis, sign = KEYS[key]
+                        self._push = np.zeros(3)
+                        self._push[axis] = sign * force
+                        self._until = time.monotonic() + self.get_parameter('hold').value
+                    elif key == ' ':
+                        self._push, self._until = np.zeros(3), 0.0
+                    elif key in '+-':
+                        step = 2.0 if key == '+' else -2.0
+                        value = float(np.clip(force + step, 0.0, 30.0))
+                        self.set_parameters([Parameter('force', Parameter.Type.DOUBLE, value)])
+                        print(f'force {value:.0f} N', flush=True)
+                    elif key == 'q':
+                        raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            self._push = np.zeros(3)
+            self.context.try_shutdown()
+        finally:
+            termios.tcsetattr(sys.stdin, termios.TCSADRAIN, self._terminal)
+
+    def _publish(self) -> None:
+        with self._lock:
+            push = self._push if time.monotonic() < self._until else np.zeros(3)
+        message = WrenchStamped()
+        message.header.stamp = self.get_clock().now().to_msg()
+        message.header.frame_id = 'base_link'
+        message.wrench.force.x, message.wrench.force.y, message.wrench.force.z = map(float, push)
+        self.publisher.publish(message)
+
+    def destroy_node(self) -> None:
+        termios.tcsetattr(sys.stdin, termios.TCSADRAIN, self._terminal)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TeleopNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

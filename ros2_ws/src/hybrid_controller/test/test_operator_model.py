@@ -1,0 +1,65 @@
+"""The simulated person: corrects by the truth's offset near the pulley, within a force limit."""
+
+import numpy as np
+import pytest
+
+from hybrid_controller.operator_model import OperatorSettings, SimulatedOperator
+
+DT = 0.002
+GROOVE = np.array([0.765, 0.0, 0.03])
+OFFSET = np.array([0.003, -0.004, 0.0])
+
+
+def compliant_tool(operator, stiffness, seconds, height, belt_force=np.zeros(3)):
+    """A tool on an admittance (mass-damper-spring about the reference) pushed by the person."""
+    mass, damping = 10.0, 300.0
+    reference = GROOVE + [0.02, 0.0, height]
+    offset, velocity = np.zeros(3), np.zeros(3)
+    pushes, intended = [], None
+    for k in range(int(seconds / DT)):
+        push, intended = operator.force(k * DT, reference + offset, reference)
+        velocity += (push + belt_force - damping * velocity - stiffness * offset) / mass * DT
+        offset += velocity * DT
+        pushes.append(push)
+    return offset, intended, np.array(pushes)
+
+
+@pytest.mark.parametrize('stiffness', [0.0, 500.0, 3000.0])
+def test_the_tool_ends_where_the_person_intends_near_the_pulley(stiffness):
+    operator = SimulatedOperator(OperatorSettings(noise_std=0.0), GROOVE, OFFSET, seed=1)
+    offset, intended, pushes = compliant_tool(operator, stiffness, 6.0, height=0.005)
+    assert np.allclose(intended, OFFSET)
+    assert np.linalg.norm(offset - OFFSET) < 3e-4
+    assert np.linalg.norm(pushes, axis=1).max() <= 30.0 + 1e-9
+
+
+def test_high_above_the_board_the_person_lets_the_robot_carry_the_belt():
+    operator = SimulatedOperator(OperatorSettings(noise_std=0.0), GROOVE, OFFSET)
+    offset, intended, _ = compliant_tool(operator, 500.0, 2.0, height=0.10)
+    assert np.allclose(intended, 0.0) and np.linalg.norm(offset) < 1e-6
+    halfway = operator.intended_correction(GROOVE + [0.0, 0.0, 0.04])
+    assert np.allclose(halfway, 0.5 * OFFSET)
+
+
+def test_a_strong_pull_is_met_with_at_most_the_force_limit():
+    operator = SimulatedOperator(OperatorSettings(noise_std=0.0, integral_limit=100.0),
+                                 GROOVE, np.array([0.05, 0.0, 0.0]))
+    _, _, pushes = compliant_tool(operator, 3000.0, 3.0, height=0.0,
+                                  belt_force=np.array([-40.0, 0.0, 0.0]))
+    assert np.linalg.norm(pushes, axis=1).max() == pytest.approx(30.0, rel=1e-6)
+
+
+def test_tremor_has_the_configured_size_and_the_reaction_is_delayed():
+    operator = SimulatedOperator(OperatorSettings(noise_std=0.5, stiffness=0.0,
+                                                  integral_gain=0.0, damping=0.0),
+                                 GROOVE, OFFSET, seed=3)
+    tool = GROOVE + [0.0, 0.0, 0.2]
+    pushes = np.array([operator.force(k * DT, tool, tool)[0] for k in range(20000)])
+    assert np.std(pushes[2000:], axis=0) == pytest.approx(np.full(3, 0.5), rel=0.25)
+    delayed = SimulatedOperator(OperatorSettings(noise_std=0.0, integral_gain=0.0,
+                                                 damping=0.0), GROOVE, np.zeros(3))
+    reference = GROOVE + [0.0, 0.0, 0.2]
+    forces = [delayed.force(k * DT, reference + ([0.01, 0, 0] if k >= 50 else 0.0),
+                            reference)[0][0] for k in range(200)]
+    first = next(k for k, f in enumerate(forces) if abs(f) > 1e-9)
+    assert (first - 50) * DT == pytest.approx(0.15, abs=2 * DT)
