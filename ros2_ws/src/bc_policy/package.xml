@@ -3,7 +3,7 @@
 <package format="3">
   <name>bc_policy</name>
   <version>0.1.0</version>
-  <description>Virtual demonstrations, behaviour cloning and the policy server node.</description>
+  <description>Demonstrations, virtual demonstrations, behaviour cloning, path metrics and the policy server node.</description>
   <maintainer email="dev@belt-assembly.invalid">Belt assembly team</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,8 +15,15 @@
   <exec_depend>belt_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <!-- safetensors and rosbags: PyPI only, pinned in requirements/python.txt -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>belt_planner</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

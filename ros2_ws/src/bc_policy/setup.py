@@ -12,18 +12,19 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
-        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='Belt assembly team',
     maintainer_email='dev@belt-assembly.invalid',
-    description='Virtual demonstrations, behaviour cloning and the policy server node.',
+    description='Demonstrations, virtual demonstrations, behaviour cloning, path metrics and the policy server node.',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'policy_server = bc_policy.policy_server:main',
+            'train = bc_policy.train:main',
+            'evaluate = bc_policy.evaluate:main',
         ],
     },
 )

@@ -1,0 +1,89 @@
+"""Console script `train`: a behaviour-cloning policy from demonstrations, into a checkpoint.
+
+    train --dataset demos_dataset/ [--dataset more/] [--offline-bag offline_paths/batch_0]
+          --output policy.safetensors [--config policy.yaml] [--virtual-count 100]
+          [--report train_report.json]
+
+Human demonstrations come from demo_recorder dataset exports (`--dataset`, repeatable);
+offline paths for the virtual demonstrations from belt_planner batch bags
+(`--offline-bag`, repeatable) and from the training demonstrations' own offline
+references. The target pulley is the task board's (belt_description config). Prints the
+fit degrees, the training summary and the validation metrics; `--report` writes them
+as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from belt_description.config import ConfigError
+from belt_description.task_board import load_task_board
+from bc_policy.demonstrations import load_dataset, read_offline_paths
+from bc_policy.policy_config import load_policy_config
+from bc_policy.training import evaluate, train, training_set
+
+
+def target_pulley_position() -> np.ndarray:
+    board = load_task_board()
+    return board.base_T_pulley(board.target)[:3, 3]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--dataset', action='append', required=True, type=Path,
+                        help='demo_recorder dataset directory (index.json + .npz); repeatable')
+    parser.add_argument('--offline-bag', action='append', default=[], type=Path,
+                        help='belt_planner batch bag with /offline/path messages; repeatable')
+    parser.add_argument('--output', required=True, type=Path, help='checkpoint to write')
+    parser.add_argument('--config', type=Path, help='policy YAML (default: installed policy.yaml)')
+    parser.add_argument('--virtual-count', type=int, help='virtual demonstrations '
+                        '(default: virtual.count)')
+    parser.add_argument('--report', type=Path, help='write the training report as JSON')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    args = parser.parse_args(argv)
+    try:
+        config = load_policy_config(args.config)
+        if args.virtual_count is not None:
+            config = config.replace('virtual', count=args.virtual_count)
+        human = [d for directory in args.dataset for d in load_dataset(directory)]
+        offline = [p for bag in args.offline_bag for p in read_offline_paths(bag)]
+        data = training_set(human, offline, config)
+        pulley = target_pulley_position()
+        degrees = [v.fit.degree for v in data.virtual]
+        if degrees:
+            fits = {id(v.fit): v.fit for v in data.virtual}.values()
+            print(f'{len(data.virtual)} virtual demonstrations from {len(fits)} offline paths: '
+                  f'fit degree {min(degrees)}-{max(degrees)} (median '
+                  f'{int(np.median(degrees))}), held-out RMSE up to '
+                  f'{1000 * max(min(f.holdout_rmse) for f in fits):.3f} mm')
+        print(f'training on {len(data.train)} demonstrations, validating on '
+              f'{len(data.validation)} held-out human demonstrations')
+        policy, report = train(data.train, data.validation, pulley, config,
+                               progress=not args.quiet)
+        policy.summary['virtual_fit_degrees'] = degrees
+        policy.save(args.output)
+        validation = evaluate(policy, data.validation, pulley)
+    except (ConfigError, ValueError, OSError) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    print(f'best validation RMSE {report.best_validation_rmse_mm:.2f} mm at epoch '
+          f'{report.best_epoch} of {report.epochs} ({report.train_seconds:.1f} s); '
+          f'checkpoint {args.output}')
+    for row in validation:
+        print(f'  {row["name"]}: RMSE {row["rmse_mm"]:.2f} mm, Frechet '
+              f'{row["frechet_mm"]:.2f} mm, end {row["end_error_mm"]:.2f} mm')
+    if args.report:
+        args.report.parent.mkdir(parents=True, exist_ok=True)
+        args.report.write_text(json.dumps({'summary': policy.summary,
+                                           'history': report.history,
+                                           'validation': validation}, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,228 @@
+"""Behaviour cloning (paper III.D): training samples, the MSE training loop, validation by
+rollout, and the evaluation of a policy against demonstrations. No rclpy.
+
+Samples. Every demonstration is trimmed of its still ends and resampled every
+`step_length` metres of arc length (`ToolPath.by_arc_length`); sample k pairs the state
+`base_p_k - base_p_pulley` with the action "pose k + 1" (its displacement and 6D
+orientation); the final pose is also its own action, `end_repeats` times, so arriving
+means stopping.
+
+Training. Adam on the MSE of the normalised outputs, mini-batches in a seeded order,
+cosine learning-rate decay. Each batch's states get Gaussian noise (`state_noise`) while
+their targets stay the demonstration's next pose, so the policy learns to steer back onto
+the demonstrated paths from states near them (rollouts otherwise drift off the data).
+Every `evaluate_every` epochs the policy is rolled out from the start of each validation
+demonstration and compared with it (RMSE after arc-length resampling, mm); the network
+with the lowest mean is kept, and training stops after `patience` evaluations without
+improvement. Validation demonstrations are whole demonstrations never trained on.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+from tqdm import tqdm
+
+from bc_policy import metrics
+from bc_policy.demonstrations import Demonstration, trim_still_ends
+from bc_policy.model import Normalisation, Policy, PolicyNetwork
+from bc_policy.policy_config import DataSettings, PolicyConfig
+from bc_policy.rollout import rollout_batch
+from bc_policy.tool_path import ToolPath, rotation_from_6d, rotation_to_6d
+from bc_policy.virtual import VirtualDemonstration, virtual_demonstrations
+
+
+@dataclass(frozen=True)
+class Samples:
+    states: np.ndarray          # (M, 3) pulley_p_tool
+    base_p_tool: np.ndarray     # (M, 3) the state's absolute position
+    base_p_next: np.ndarray     # (M, 3) the action's position
+    next_6d: np.ndarray         # (M, 6) the action's orientation
+    demonstration: np.ndarray   # (M,) index of the demonstration each sample comes from
+
+
+def stepped_path(demonstration: Demonstration, settings: DataSettings) -> ToolPath:
+    """The demonstration's corrected path, still ends trimmed, one sample per policy step."""
+    trimmed = trim_still_ends(demonstration, settings.still_radius)
+    return trimmed.corrected.by_arc_length(settings.step_length)
+
+
+def build_samples(demonstrations: list[Demonstration], base_p_pulley: np.ndarray,
+                  settings: DataSettings) -> Samples:
+    parts = []
+    for index, demonstration in enumerate(demonstrations):
+        path = stepped_path(demonstration, settings)
+        p, r6 = path.base_p_tool, rotation_to_6d(path.rotations)
+        current = np.concatenate([p[:-1], np.repeat(p[-1:], settings.end_repeats, axis=0)])
+        following = np.concatenate([p[1:], np.repeat(p[-1:], settings.end_repeats, axis=0)])
+        following_6d = np.concatenate([r6[1:], np.repeat(r6[-1:], settings.end_repeats,
+                                                         axis=0)])
+        parts.append((current, following, following_6d, np.full(len(current), index)))
+    current, following, following_6d, owner = (np.concatenate(column) for column in zip(*parts))
+    return Samples(current - base_p_pulley, current, following, following_6d, owner)
+
+
+@dataclass(frozen=True)
+class TrainingSet:
+    train: list[Demonstration]        # human (training part) + virtual
+    validation: list[Demonstration]   # human only, never trained on nor used for virtual
+    virtual: list[VirtualDemonstration]
+
+
+def training_set(human: list[Demonstration], offline_paths: list[ToolPath],
+                 config: PolicyConfig) -> TrainingSet:
+    """Split the human demonstrations by demonstration (seeded), then make
+    `virtual.count` virtual ones from the offline paths plus the offline references and
+    pure corrections of the *training* human demonstrations only, so nothing of a
+    validation demonstration reaches training. Still ends are trimmed first, so a
+    correction's normalised time runs over the motion, not over the idle recording."""
+    human = [trim_still_ends(d, config.data.still_radius) for d in human]
+    train_indices, validation_indices = split_by_demonstration(
+        len(human), config.training.validation_fraction, config.training.seed)
+    train_human = [human[i] for i in train_indices]
+    references = [d.offline for d in train_human if d.offline is not None]
+    virtual = virtual_demonstrations(list(offline_paths) + references, train_human,
+                                     config.virtual.count, config.virtual.seed,
+                                     config.virtual.fit)
+    return TrainingSet(train_human + [v.demonstration for v in virtual],
+                       [human[i] for i in validation_indices], virtual)
+
+
+def split_by_demonstration(count: int, fraction: float, seed: int) -> tuple[list[int],
+                                                                            list[int]]:
+    """Seeded (train, validation) indices; at least one of each when count >= 2."""
+    if count < 2:
+        raise ValueError(f'a validation split needs at least 2 demonstrations, got {count}')
+    order = np.random.default_rng(seed).permutation(count)
+    held_out = min(max(1, int(round(fraction * count))), count - 1)
+    return sorted(order[held_out:].tolist()), sorted(order[:held_out].tolist())
+
+
+@dataclass
+class TrainingReport:
+    epochs: int = 0
+    best_epoch: int = 0
+    best_validation_rmse_mm: float = float('inf')
+    train_seconds: float = 0.0
+    history: list[dict] = field(default_factory=list)  # per evaluation
+
+    def summary(self) -> dict:
+        return {'epochs': self.epochs, 'best_epoch': self.best_epoch,
+                'best_validation_rmse_mm': self.best_validation_rmse_mm,
+                'train_seconds': round(self.train_seconds, 3)}
+
+
+def _rollouts_from_starts(policy: Policy, demonstrations: list[Demonstration],
+                          base_p_pulley: np.ndarray):
+    paths = [stepped_path(d, policy.config.data) for d in demonstrations]
+    starts = np.array([path.base_p_tool[0] for path in paths])
+    start_rotations = Rotation.concatenate([path.rotations[0] for path in paths])
+    return paths, rollout_batch(policy, starts, start_rotations, base_p_pulley)
+
+
+def validation_rmse(policy: Policy, demonstrations: list[Demonstration],
+                    base_p_pulley: np.ndarray) -> float:
+    """Mean RMSE (mm, after arc-length resampling) of rollouts from the demonstrations'
+    starts against the demonstrations: the early-stopping metric."""
+    paths, results = _rollouts_from_starts(policy, demonstrations, base_p_pulley)
+    return 1000.0 * float(np.mean([metrics.rmse(r.base_p_tool, p.base_p_tool)
+                                   for p, r in zip(paths, results)]))
+
+
+def evaluate(policy: Policy, demonstrations: list[Demonstration],
+             base_p_pulley: np.ndarray) -> list[dict]:
+    """Roll the policy out from each demonstration's start (its first stepped pose) and
+    compare with the demonstration: metrics in mm, orientation error in degrees, steps."""
+    paths, results = _rollouts_from_starts(policy, demonstrations, base_p_pulley)
+    report = []
+    for demonstration, path, result in zip(demonstrations, paths, results):
+        final = rotation_from_6d(result.rotation_6d[-1])
+        report.append({
+            'name': demonstration.name, 'steps': result.steps,
+            'converged': bool(result.converged),
+            **metrics.compare(result.base_p_tool, path.base_p_tool),
+            'end_error_mm': 1000.0 * float(np.linalg.norm(result.base_p_tool[-1]
+                                                          - path.base_p_tool[-1])),
+            'end_orientation_error_deg': float(np.degrees(
+                (final * path.rotations[-1].inv()).magnitude()[0]))})
+    return report
+
+
+def train(train_demonstrations: list[Demonstration],
+          validation_demonstrations: list[Demonstration], base_p_pulley: np.ndarray,
+          config: PolicyConfig, progress: bool = True) -> tuple[Policy, TrainingReport]:
+    """Train a policy (module docstring); the returned one is the best by validation."""
+    if not train_demonstrations or not validation_demonstrations:
+        raise ValueError('training needs at least one training and one validation '
+                         'demonstration')
+    settings = config.training
+    torch.set_num_threads(settings.threads)
+    torch.manual_seed(settings.seed)
+    generator = torch.Generator().manual_seed(settings.seed)
+    started = time.perf_counter()
+    base_p_pulley = np.asarray(base_p_pulley, dtype=float)
+    samples = build_samples(train_demonstrations, base_p_pulley, config.data)
+    outputs = np.concatenate([samples.base_p_next - samples.base_p_tool, samples.next_6d],
+                             axis=1)
+    normalisation = Normalisation.fit(samples.states, outputs, settings.state_noise)
+    network = PolicyNetwork(config.model.hidden_layers)
+    policy = Policy(config, network, normalisation)
+
+    states = torch.tensor(samples.states, dtype=torch.float32)
+    next_positions = torch.tensor(samples.base_p_next - base_p_pulley, dtype=torch.float32)
+    next_6d = torch.tensor(samples.next_6d, dtype=torch.float32)
+    optimiser = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
+        optimiser, T_max=settings.max_epochs, eta_min=0.01 * settings.learning_rate)
+    report = TrainingReport()
+    best_state = copy.deepcopy(network.state_dict())
+    evaluations_without_improvement = 0
+    bar = tqdm(range(1, settings.max_epochs + 1), desc='train', unit='epoch',
+               disable=not progress, dynamic_ncols=True)
+    for epoch in bar:
+        network.train()
+        order = torch.randperm(len(states), generator=generator)
+        total, batches = 0.0, 0
+        for first in range(0, len(order), settings.batch_size):
+            batch = order[first:first + settings.batch_size]
+            noise = torch.randn(len(batch), 3, generator=generator) * settings.state_noise
+            state = states[batch] + noise
+            target = policy.normalise_output(torch.cat([next_positions[batch] - state,
+                                                        next_6d[batch]], dim=1))
+            loss = torch.nn.functional.mse_loss(network(policy.normalise_state(state)), target)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total, batches = total + float(loss.detach()), batches + 1
+        schedule.step()
+        report.epochs = epoch
+        if epoch % settings.evaluate_every and epoch != settings.max_epochs:
+            continue
+        network.eval()
+        validation = validation_rmse(policy, validation_demonstrations, base_p_pulley)
+        report.history.append({'epoch': epoch, 'train_loss': total / batches,
+                               'validation_rmse_mm': validation})
+        bar.set_postfix(loss=f'{total / batches:.2e}', val_rmse_mm=f'{validation:.2f}',
+                        best=f'{min(validation, report.best_validation_rmse_mm):.2f}')
+        if validation < report.best_validation_rmse_mm:
+            report.best_validation_rmse_mm, report.best_epoch = validation, epoch
+            best_state = copy.deepcopy(network.state_dict())
+            evaluations_without_improvement = 0
+        else:
+            evaluations_without_improvement += 1
+            if evaluations_without_improvement >= settings.patience:
+                break
+    bar.close()
+    network.load_state_dict(best_state)
+    network.eval()
+    report.train_seconds = time.perf_counter() - started
+    summary = {**report.summary(), 'train_demonstrations': len(train_demonstrations),
+               'validation_demonstrations': len(validation_demonstrations),
+               'training_samples': len(states),
+               'base_p_pulley': base_p_pulley.tolist()}
+    return Policy(config, network, normalisation, summary), report
