@@ -19,7 +19,8 @@ NODE_EXECUTABLES = {
     'demo_recorder': {'recorder': 'recorder'},
     'bc_policy': {'policy_server': 'policy_server'},
 }
-TOOL_EXECUTABLES = {'sim_bridge': {'demo'}, 'belt_planner': {'generate_paths', 'identify'}}
+TOOL_EXECUTABLES = {'sim_bridge': {'demo'}, 'belt_planner': {'generate_paths', 'identify'},
+                    'bc_policy': {'train', 'evaluate'}}
 WORKSPACE_INSTALL = Path(__file__).resolve().parents[1] / 'ros2_ws' / 'install'
 
 
