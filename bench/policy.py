@@ -111,7 +111,7 @@ def main() -> int:
         'validation_demonstrations': len(data.validation),
         'training_samples': policy.summary['training_samples'],
         'virtual_fit_degree_range': [min(f.degree for f in fits), max(f.degree for f in fits)],
-        'virtual_fit_holdout_rmse_mm_max': 1000.0 * max(float(min(f.holdout_rmse))
+        'virtual_fit_holdout_rmse_mm_max': 1000.0 * max(float(f.holdout_rmse[f.degree - 1])
                                                         for f in fits),
         'train_s': train_s,
         'epochs': report.epochs,

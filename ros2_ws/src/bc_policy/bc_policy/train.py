@@ -60,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f'{len(data.virtual)} virtual demonstrations from {len(fits)} offline paths: '
                   f'fit degree {min(degrees)}-{max(degrees)} (median '
                   f'{int(np.median(degrees))}), held-out RMSE up to '
-                  f'{1000 * max(min(f.holdout_rmse) for f in fits):.3f} mm')
+                  f'{1000 * max(f.holdout_rmse[f.degree - 1] for f in fits):.4f} mm at the '
+                  'chosen degrees')
         print(f'training on {len(data.train)} demonstrations, validating on '
               f'{len(data.validation)} held-out human demonstrations')
         policy, report = train(data.train, data.validation, pulley, config,
