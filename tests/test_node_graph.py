@@ -21,7 +21,8 @@ NODE_EXECUTABLES = {
 }
 TOOL_EXECUTABLES = {'sim_bridge': {'demo'}, 'belt_planner': {'generate_paths', 'identify'},
                     'hybrid_controller': {'teleop'},
-                    'demo_recorder': {'player', 'recover_bag', 'export_dataset'}}
+                    'demo_recorder': {'player', 'recover_bag', 'export_dataset'},
+                    'bc_policy': {'train', 'evaluate'}}
 WORKSPACE_INSTALL = Path(__file__).resolve().parents[1] / 'ros2_ws' / 'install'
 
 
