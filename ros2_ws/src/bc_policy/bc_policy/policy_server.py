@@ -29,12 +29,11 @@ from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from belt_description.kinematics import IkOptions, Kinematics
 from belt_description.messages import joint_path_to_message, path_message, pose_to_matrix
-from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS, run_node
+from belt_description.ros_helpers import LATCHED_QOS, JointStateMonitor, run_node
 from bc_policy.model import Policy
 from bc_policy.rollout import PathGenerationError, generate
 
@@ -74,10 +73,7 @@ class PolicyServerNode(Node):
         self._status = (f'policy loaded: {policy_path}' if self.policy
                         else 'no policy loaded (parameter policy_path is empty)')
         self._last_request = 'none yet'
-        self._current_q: np.ndarray | None = None
-        self._current_stamp = 0.0
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state,
-                                 STATE_SUBSCRIBER_QOS)
+        self.joint_states = JointStateMonitor(self, self.robot.joint_names)
         self.path_publisher = self.create_publisher(PathMessage, '~/path', LATCHED_QOS)
         self.trajectory_publisher = self.create_publisher(JointTrajectory, '~/trajectory',
                                                           LATCHED_QOS)
@@ -86,28 +82,16 @@ class PolicyServerNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(self._status)
 
-    def _on_joint_state(self, message: JointState) -> None:
-        try:
-            q = np.array([message.position[list(message.name).index(name)]
-                          for name in self.robot.joint_names])
-        except (ValueError, IndexError):
-            return
-        if np.all(np.isfinite(q)):
-            self._current_q, self._current_stamp = q, time.monotonic()
-
     def _start(self, start: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
         """(base_T_start, IK seed) for the request's start."""
         if not start.header.frame_id:
-            if self._current_q is None:
-                raise PathGenerationError('no start pose given and no /joint_states '
-                                          'received yet')
-            age = time.monotonic() - self._current_stamp
-            if age > JOINT_STATE_MAX_AGE:
-                raise PathGenerationError(f'no start pose given and the last /joint_states '
-                                          f'is {age:.1f} s old')
-            return self.kinematics.frame_pose(self._current_q), self._current_q.copy()
+            try:
+                q = self.joint_states.current(JOINT_STATE_MAX_AGE)
+            except LookupError as error:
+                raise PathGenerationError(f'no start pose given and {error}') from None
+            return self.kinematics.frame_pose(q), q
         base_T_start = pose_in_frame(start, self.robot.base_frame, 'start pose')
-        seed = self._current_q if self._current_q is not None else self.robot.home
+        seed = self.joint_states.q if self.joint_states.q is not None else self.robot.home
         result = self.kinematics.solve_ik(base_T_start, seed, options=IkOptions(restarts=8))
         if not result.success:
             raise PathGenerationError(f'start pose is out of the robot\'s reach: '

@@ -8,8 +8,10 @@ from __future__ import annotations
 import importlib
 import math
 import sys
+import time
 from typing import Any, Callable, Mapping
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy import ok as context_ok
@@ -107,3 +109,45 @@ def current_settings(node: Node, settings: Mapping[str, Setting]) -> dict[str, A
             value = list(value)
         values[name] = check_setting(f'parameters of {node.get_name()}', name, setting, value)
     return values
+
+
+class JointStateMonitor:
+    """The newest finite /joint_states of a node, in the robot's joint order, and its age.
+
+    For nodes that need "the robot's current configuration" now and then (the planner's and
+    the policy's requests without a start); the 500 Hz controller reads its own.
+    """
+
+    def __init__(self, node: Node, joint_names: tuple[str, ...], callback_group=None) -> None:
+        from sensor_msgs.msg import JointState
+        self.joint_names = tuple(joint_names)
+        self.q: np.ndarray | None = None
+        self.received = -math.inf   # monotonic time of the newest sample
+        node.create_subscription(JointState, '/joint_states', self._on_message,
+                                 STATE_SUBSCRIBER_QOS, callback_group=callback_group)
+
+    def _on_message(self, message) -> None:
+        try:
+            q = np.array([message.position[list(message.name).index(name)]
+                          for name in self.joint_names], dtype=float)
+        except (ValueError, IndexError):
+            return  # not this robot's joints
+        if np.all(np.isfinite(q)):
+            self.q, self.received = q, time.monotonic()
+
+    def current(self, max_age: float = 1.0, wait: float = 0.0) -> np.ndarray:
+        """The current configuration; LookupError saying why there is none.
+
+        `wait` s are granted for a first sample (right after start-up; the subscription must
+        then run in its own callback group of a multi-threaded executor).
+        """
+        deadline = time.monotonic() + wait
+        while self.q is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if self.q is None:
+            raise LookupError('no /joint_states received' + (f' within {wait:.0f} s'
+                                                              if wait else ' yet'))
+        age = time.monotonic() - self.received
+        if age > max_age:
+            raise LookupError(f'the last /joint_states is {age:.1f} s old')
+        return self.q.copy()

@@ -32,7 +32,6 @@ from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -41,7 +40,7 @@ from belt_description.bags import BagError
 from belt_description.config import ConfigError
 from belt_description.kinematics import IkOptions
 from belt_description.messages import joint_path_to_message, path_message, pose_to_matrix
-from belt_description.ros_helpers import (LATCHED_QOS, STATE_SUBSCRIBER_QOS, current_settings,
+from belt_description.ros_helpers import (LATCHED_QOS, JointStateMonitor, current_settings,
                                           declare_settings, run_node)
 from belt_planner.batch import forces_message, generate_batch
 from belt_planner.offline_planner import OfflinePlanner
@@ -68,12 +67,10 @@ class PlannerNode(Node):
         declare_settings(self, SETTINGS, settings)
         self.planner = OfflinePlanner(self._config())  # refuses inconsistent settings
         self.robot = self.planner.kinematics.config
-        self._current_q: np.ndarray | None = None
-        self._current_stamp = 0.0
         self._batch_lock = threading.Lock()
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state,
-                                 STATE_SUBSCRIBER_QOS,
-                                 callback_group=MutuallyExclusiveCallbackGroup())
+        # Its own callback group: a plan request waits for the first state while it arrives.
+        self.joint_states = JointStateMonitor(self, self.robot.joint_names,
+                                              MutuallyExclusiveCallbackGroup())
         self.trajectory_publisher = self.create_publisher(JointTrajectory, '~/trajectory',
                                                           LATCHED_QOS)
         self.path_publisher = self.create_publisher(PathMessage, '~/path', LATCHED_QOS)
@@ -92,35 +89,17 @@ class PlannerNode(Node):
         return build_config(current_settings(self, SETTINGS), self._waypoints,
                             'planner parameters')
 
-    def _on_joint_state(self, message: JointState) -> None:
-        try:
-            q = np.array([message.position[list(message.name).index(name)]
-                          for name in self.robot.joint_names])
-        except (ValueError, IndexError):
-            return
-        if np.all(np.isfinite(q)):
-            self._current_q, self._current_stamp = q, time.monotonic()
-
     def _current_configuration(self) -> np.ndarray:
-        # Right after start-up the first state may still be on its way (the subscription
-        # runs in its own callback group, so it arrives while this call waits).
-        deadline = time.monotonic() + JOINT_STATE_WAIT
-        while self._current_q is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if self._current_q is None:
-            raise PlanningError(f'no start pose given and no /joint_states received within '
-                                f'{JOINT_STATE_WAIT:.0f} s')
-        age = time.monotonic() - self._current_stamp
-        if age > JOINT_STATE_MAX_AGE:
-            raise PlanningError(f'no start pose given and the last /joint_states is '
-                                f'{age:.1f} s old')
-        return self._current_q.copy()
+        try:
+            return self.joint_states.current(JOINT_STATE_MAX_AGE, wait=JOINT_STATE_WAIT)
+        except LookupError as error:
+            raise PlanningError(f'no start pose given and {error}') from None
 
     def _start_configuration(self, start: PoseStamped) -> np.ndarray:
         if not start.header.frame_id:
             return self._current_configuration()
         base_T_start = self._pose_matrix(start, 'start')
-        seed = self._current_q if self._current_q is not None else self.robot.home
+        seed = self.joint_states.q if self.joint_states.q is not None else self.robot.home
         result = self.planner.kinematics.solve_ik(base_T_start, seed,
                                                   options=IkOptions(restarts=8))
         if not result.success:
