@@ -11,7 +11,7 @@ from sim_bridge.world import SimWorld
 
 @pytest.fixture(scope='module')
 def world():
-    world = SimWorld()
+    world = SimWorld(with_belt=False)
     yield world
     world.close()
 
@@ -32,7 +32,7 @@ def test_distances_agree_between_coal_and_pybullet(world):
     for _ in range(5):
         q = kinematics.config.home + rng.uniform(-0.3, 0.3, size=6)
         pin.computeDistances(kinematics.model, kinematics.data, model, data, q)
-        world.reset(q)
+        world.set_arm(q)
         for link, part in [('gripper_link', 'plate'), ('gripper_link', 'small_pulley_groove'),
                            ('wrist_3_link', 'large_pulley_upper_flange')]:
             coal_distance = data.distanceResults[pairs.index((f'{link}_0', part))].min_distance
@@ -47,7 +47,7 @@ def test_distances_agree_between_coal_and_pybullet(world):
 
 def test_servo_holds_still_and_tracks_a_ramp_within_velocity_limits(world):
     home = world.robot_config.home
-    world.reset(home)
+    world.set_arm(home)
     for _ in range(500):
         world.step()
     assert np.max(np.abs(world.joints().position - home)) < 1e-4  # 1 s of gravity
