@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'sim = sim_bridge.sim:main',
             'demo = sim_bridge.demo:main',
+            'pull_test = sim_bridge.pull_test:main',
         ],
     },
 )

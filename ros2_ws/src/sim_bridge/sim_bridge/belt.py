@@ -162,7 +162,8 @@ def _arc(center: np.ndarray, radius: float, start: float, end: float, z: float,
                             center[1] + radius * np.sin(angles), np.full(samples, z)])
 
 
-def start_path(board: TaskBoard, rest_length: float, stretch: float = 0.005) -> np.ndarray:
+def start_path(board: TaskBoard, rest_length: float, stretch: float = 0.005,
+               board_p_grasp: np.ndarray | None = None) -> np.ndarray:
     """Closed centre line of the task's start, board frame, beginning at the grasp point.
 
     The belt lies in the looped-on pulley's groove on its pitch circle, leaves it along the
@@ -172,7 +173,7 @@ def start_path(board: TaskBoard, rest_length: float, stretch: float = 0.005) -> 
     flange, a belt wrapped further round than that would slide up over the rim anyway.
     """
     pulley = board.start_pulley
-    grasp = board.board_p_grasp
+    grasp = board.board_p_grasp if board_p_grasp is None else np.asarray(board_p_grasp, float)
     center, radius = pulley.board_p_center[:2], pulley.pitch_radius
     z = pulley.groove_height
     exit_radius = 0.5 * pulley.flange_diameter + 0.5 * board.belt.cross_section_diameter + 3e-4
@@ -180,6 +181,12 @@ def start_path(board: TaskBoard, rest_length: float, stretch: float = 0.005) -> 
     exit_angle = math.atan2(along_exit, radius)   # between tangent point and rim exit
     toward = grasp[:2] - center
     heading = math.atan2(toward[1], toward[0])
+    if abs(grasp[2] - z) < 0.5 * pulley.groove_width:
+        # Held in the groove plane: the belt leaves the pitch circle along the tangents
+        # through the grasp point, and its length is what that geometry makes it.
+        leave = math.acos(radius / np.linalg.norm(toward))
+        arc = _arc(center, radius, heading + leave, heading - leave + 2.0 * math.pi, z, 720)
+        return np.vstack([grasp[None], arc])
 
     def path(offset: float) -> np.ndarray:
         # Tangent points at heading +- (offset + exit_angle); exits at heading +- offset.
@@ -316,15 +323,11 @@ class Belt:
         else:
             end_hold = start_hold
         held = -1 if self.held is None else self.held
-        substeps = parameters.substeps
-        for index in range(1, substeps + 1):
-            hold = start_hold + (end_hold - start_hold) * (index / substeps)
-            belt_kernels.substep(
-                self._positions, self._velocities, self.edge_force, self.stuck, held, hold,
-                dt / substeps, self.rest_edge, self.edge_stiffness, parameters.damping,
-                parameters.rest_length, self._inverse_mass, self._gravity,
-                parameters.friction, parameters.drag, self.radius, self._cylinders,
-                self._plate)
+        belt_kernels.step(
+            self._positions, self._velocities, self.edge_force, self.stuck, held, start_hold,
+            end_hold, dt, parameters.substeps, self.rest_edge, self.edge_stiffness,
+            parameters.damping, parameters.rest_length, self._inverse_mass, self._gravity,
+            parameters.friction, parameters.drag, self.radius, self._cylinders, self._plate)
         self._held_position = end_hold
         self._update_gripper_force()
 

@@ -25,15 +25,20 @@ def _distance(a, i, b, j):
 
 
 @njit(cache=True)
-def solid_distances(point, cylinders, plate, distance, normal):
+def solid_distances(point, cylinders, plate, distance, normal, reach=1e9):
     """Signed distance of `point` to each solid (negative inside) and the outward normals.
 
-    Fills distance[S] and normal[S, 3] with S = len(cylinders) + 1 (the plate last; far away
-    where the point is not over it).
+    Fills distance[S] and normal[S, 3] with S = len(cylinders) + 1 (the plate last). A solid
+    farther than `reach` may be reported as 1e9 instead (the contact loops need no more).
     """
     for s in range(cylinders.shape[0]):
         dx = point[0] - cylinders[s, 0]
         dy = point[1] - cylinders[s, 1]
+        outer = cylinders[s, 2] + reach
+        if (dx * dx + dy * dy > outer * outer or point[2] > cylinders[s, 4] + reach
+                or point[2] < cylinders[s, 3] - reach):
+            distance[s] = 1e9
+            continue
         rho = math.sqrt(dx * dx + dy * dy)
         if rho > 1e-12:
             ux, uy = dx / rho, dy / rho
@@ -68,7 +73,7 @@ def solid_distances(point, cylinders, plate, distance, normal):
 def contact_basis(point, radius, cylinders, plate, distance, normal, basis):
     """Orthonormal normals of the (up to two) deepest contacts into basis[2, 3]; returns
     how many there are (0, 1 or 2)."""
-    solid_distances(point, cylinders, plate, distance, normal)
+    solid_distances(point, cylinders, plate, distance, normal, radius)
     first, second = -1, -1
     for s in range(distance.shape[0]):
         if radius - distance[s] >= 0.0:
@@ -139,28 +144,48 @@ def _thomas(lower, diagonal, upper, rhs):
 
 
 @njit(cache=True)
-def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
-            rest_edge, edge_stiffness, loop_damping_coefficient, rest_length,
-            inverse_mass, gravity, friction, drag, radius, cylinders, plate):
-    """Advance the belt by one substep of dt (backward Euler, one Newton step).
-
-    Predict from inertia, gravity and friction; solve every edge constraint at once with
-    the contacts in the same solve (a touching node is stuck, i.e. fixed, or free only
-    along the surfaces it touches); push what still penetrates out (edge midpoints against
-    flange faces too); make contacts inelastic; evaluate the force law. Updates positions,
-    velocities, edge_force and stuck in place.
-    """
+def step(positions, velocities, edge_force, stuck, held, hold_start, hold_end, dt, substeps,
+         rest_edge, edge_stiffness, loop_damping_coefficient, rest_length, inverse_mass,
+         gravity, friction, drag, radius, cylinders, plate):
+    """Advance by dt in `substeps` substeps, the held node moving from hold_start to
+    hold_end linearly (held < 0: nothing held)."""
     n = positions.shape[0]
     solids = cylinders.shape[0] + 1
     distance = np.empty(solids)
     normal = np.empty((solids, 3))
     basis = np.zeros((n, 2, 3))
     contacts = np.zeros(n, dtype=np.int64)
-    start = positions.copy()
     for i in range(n):
         if i != held:
-            contacts[i] = contact_basis(start[i], radius, cylinders, plate, distance, normal,
-                                        basis[i])
+            contacts[i] = contact_basis(positions[i], radius, cylinders, plate, distance,
+                                        normal, basis[i])
+    hold = np.empty(3)
+    for index in range(1, substeps + 1):
+        for axis in range(3):
+            hold[axis] = hold_start[axis] + (hold_end[axis] - hold_start[axis]) * index / substeps
+        substep(positions, velocities, edge_force, stuck, held, hold, dt / substeps,
+                rest_edge, edge_stiffness, loop_damping_coefficient, rest_length,
+                inverse_mass, gravity, friction, drag, radius, cylinders, plate, basis,
+                contacts, distance, normal)
+
+
+@njit(cache=True)
+def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
+            rest_edge, edge_stiffness, loop_damping_coefficient, rest_length,
+            inverse_mass, gravity, friction, drag, radius, cylinders, plate, basis,
+            contacts, distance, normal):
+    """Advance the belt by one substep of dt (backward Euler, one Newton step).
+
+    Predict from inertia, gravity and friction; solve every edge constraint at once with
+    the contacts in the same solve (a touching node is stuck, i.e. fixed, or free only
+    along the surfaces it touches); push what still penetrates out (edge midpoints against
+    flange faces too); make contacts inelastic; evaluate the force law. Updates positions,
+    velocities, edge_force and stuck in place; `basis` and `contacts` hold each node's
+    contact normals (computed at the end for the next substep).
+    """
+    n = positions.shape[0]
+    solids = cylinders.shape[0] + 1
+    start = positions.copy()
 
     # Stretch and its rate before the step (for damping).
     stretch_before = np.empty(n)
@@ -280,7 +305,7 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
         if i == held or stuck[i]:
             movable[i] = False
             continue
-        solid_distances(positions[i], cylinders, plate, distance, normal)
+        solid_distances(positions[i], cylinders, plate, distance, normal, radius)
         for s in range(solids):
             depth = radius - distance[s]
             if depth > 0.0:
@@ -291,7 +316,7 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
         f = (e + 1) % n
         for axis in range(3):
             middle[axis] = 0.5 * (positions[e, axis] + positions[f, axis])
-        solid_distances(middle, cylinders, plate, distance, normal)
+        solid_distances(middle, cylinders, plate, distance, normal, radius)
         for s in range(solids):
             depth = radius - distance[s]
             if depth > 0.0 and abs(normal[s, 2]) > AXIAL_COSINE:
@@ -301,13 +326,18 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
                     if movable[f]:
                         positions[f, axis] += depth * normal[s, axis]
 
-    # Velocities; contacts are inelastic (no bounce off what pushed a node out).
+    # Velocities; contacts are inelastic (no bounce off what pushed a node out). The contact
+    # normals found here are the next substep's.
     for i in range(n):
         for axis in range(3):
             velocities[i, axis] = (positions[i, axis] - start[i, axis]) / dt
+        if i == held:
+            contacts[i] = 0
+            continue
+        count = contact_basis(positions[i], radius, cylinders, plate, distance, normal,
+                              basis[i])
+        contacts[i] = count
         if movable[i]:
-            count = contact_basis(positions[i], radius, cylinders, plate, distance, normal,
-                                  basis[i])
             for k in range(count):
                 outward = (velocities[i, 0] * basis[i, k, 0] + velocities[i, 1] * basis[i, k, 1]
                            + velocities[i, 2] * basis[i, k, 2])

@@ -82,11 +82,14 @@ class SimWorld:
 
     # --- building ------------------------------------------------------------------------
     def reset(self, truth: Truth | None = None, q: np.ndarray | None = None,
-              belt_shape: str = 'start', noise_seed: int | None = None) -> None:
+              belt_shape: str = 'start', board_p_grasp: np.ndarray | None = None,
+              noise_seed: int | None = None) -> None:
         """Rebuild the world from scratch (deterministic for the same arguments).
 
         belt_shape: 'start' (looped on the start pulley, held at the gripper, settled) or
-        'seated' (on both pitch circles, released, settled).
+        'seated' (on both pitch circles, released, settled). q: the arm's pose (default
+        home); board_p_grasp: where the gripper holds the belt at the start (default the
+        task's grasp point; q must put gripper_tcp there).
         """
         if belt_shape not in ('start', 'seated'):
             raise ValueError(f"belt_shape must be 'start' or 'seated', got {belt_shape!r}")
@@ -121,10 +124,13 @@ class SimWorld:
         self._gripper_link = self.link_indices['gripper_link']
         self._tcp_link = self.link_indices[self.robot_config.gripper_frame]
         self._tool_link = self.link_indices[self.robot_config.tool_frame]
+        # gripper_tcp in the gripper link's frame (its joint's origin, a fixed offset).
+        self.robot_config_tcp_offset = np.array(client.getJointInfo(self.robot_id,
+                                                                    self._tcp_link)[14])
         self._human_force = np.zeros(3)
         self._human_torque = np.zeros(3)
         self.set_arm(self.robot_config.home if q is None else q)
-        self.belt = self._make_belt(belt_shape) if self.with_belt else None
+        self.belt = self._make_belt(belt_shape, board_p_grasp) if self.with_belt else None
         self.steps = 0
         self.peak_tension = 0.0
         self.max_edge_stretch = 0.0
@@ -139,7 +145,7 @@ class SimWorld:
         self._q_target = np.asarray(q, dtype=float).copy()
         self._q_target_rate = np.zeros(len(self.joint_indices))
 
-    def _make_belt(self, shape: str) -> Belt:
+    def _make_belt(self, shape: str, board_p_grasp: np.ndarray | None) -> Belt:
         truth, board = self.truth, self.board
         parameters = BeltParameters(
             rest_length=truth.rest_length, axial_stiffness=truth.axial_stiffness,
@@ -147,7 +153,7 @@ class SimWorld:
             diameter=board.belt.cross_section_diameter, substeps=self.belt_substeps)
         solids = BoardSolids(board)
         if shape == 'start':
-            board_path = start_path(board, truth.rest_length, START_STRETCH)
+            board_path = start_path(board, truth.rest_length, START_STRETCH, board_p_grasp)
         else:
             board_path = seated_path(board)
         base_path = (board.base_T_board[:3, :3] @ resample_closed(board_path,
@@ -260,10 +266,27 @@ class SimWorld:
         headroom = np.maximum(limits.effort - np.abs(hold), 0.0)
         with np.errstate(divide='ignore', invalid='ignore'):
             scales = np.where(np.abs(drive) > headroom, headroom / np.abs(drive), 1.0)
-        torque = np.clip(hold + float(np.min(scales)) * drive, -limits.effort, limits.effort)
+        torque = hold + float(np.min(scales)) * drive - self._belt_load_torque(reading.position)
+        torque = np.clip(torque, -limits.effort, limits.effort)
         self.client.setJointMotorControlArray(self.robot_id, self.joint_indices,
                                               pybullet.TORQUE_CONTROL, forces=list(torque))
         self._last_torque = torque
+
+    def _belt_load_torque(self, q: np.ndarray) -> np.ndarray:
+        """Joint torques of the belt's pull on the gripper (J^T F), which the servos reject.
+
+        The belt is far stiffer locally (about 10^5 N/m per edge) than a wrist joint is
+        heavy, so feeding its force to the arm one step late would ring at 250 Hz; the UR's
+        joint controllers reject such a slowly varying load, and so do these. The wrist
+        sensor still reads the pull, and the operator's wrench is not rejected.
+        """
+        if not self.holding:
+            return np.zeros(len(q))
+        tcp_in_link = self.robot_config_tcp_offset
+        linear, _ = self.client.calculateJacobian(
+            self.robot_id, self._gripper_link, list(tcp_in_link), list(q), [0.0] * len(q),
+            [0.0] * len(q))
+        return np.asarray(linear).T @ self.belt.gripper_force
 
     # --- outputs -------------------------------------------------------------------------
     def joints(self) -> JointReading:
