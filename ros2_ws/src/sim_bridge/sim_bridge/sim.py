@@ -1,95 +1,428 @@
-"""Node `sim`: the PyBullet world behind the UR ROS 2 driver's topics.
+"""Node `sim`: the PyBullet world behind the UR ROS 2 driver's topics, with the belt.
 
-Subscribes `/forward_position_controller/commands` (std_msgs/Float64MultiArray, six joint
-positions in driver order) and publishes `/joint_states` at the physics rate. The physics
-runs on a dedicated thread paced to the wall clock with a monotonic schedule (real-time
-mode), so the graph sees what it would see from a real UR10e.
+Speaks the UR driver's interface (`/joint_states`, `/force_torque_sensor_broadcaster/wrench`,
+`/forward_position_controller/commands`) plus the simulation's own topics and services
+(docs/SIM_BRIDGE.md). The physics runs on a dedicated thread, in one of two time modes:
+
+- `real_time`: paced to the wall clock at the physics rate, as a real UR10e is;
+- `fast`: as fast as the machine allows, in lockstep with the controller. After publishing
+  the state of step k (on /clock, /joint_states, the wrench and the belt state), the sim
+  waits up to `lockstep_timeout` for a command; the first one to arrive is applied at step
+  k+1. When none comes in time it steps on with the last command and counts a miss. With no
+  publisher on the command topic at all it free-runs without waiting.
 """
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseArray, Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import Marker, MarkerArray
 
-from belt_description.ros_helpers import COMMAND_QOS, STATE_PUBLISHER_QOS, run_node
-from sim_bridge.world import SimWorld
+from belt_description.messages import matrix_to_pose
+from belt_description.ros_helpers import (COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS,
+                                          run_node)
+from sim_bridge.truth import Randomisation, nominal_truth, sample_truth
+from sim_bridge.world import SensorNoise, SimWorld
 
 COMMAND_TOPIC = '/forward_position_controller/commands'
 JOINT_STATE_TOPIC = '/joint_states'
+WRENCH_TOPIC = '/force_torque_sensor_broadcaster/wrench'
+HUMAN_WRENCH_TOPIC = '/human/wrench'
+BELT_STATE_TOPIC = '/sim/belt_state'
+BELT_MARKERS_TOPIC = '/sim/belt_markers'
+PULLEY_POSES_TOPIC = '/sim/pulley_poses'
+TRUTH_TOPIC = '/sim/truth'
+TIME_MODES = ('real_time', 'fast')
+PUBLISHER_CHECK_PERIOD = 250  # steps between looks for a controller on the command topic
+
+
+def _float_range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high)]
+
+
+def _stamp(seconds: float):
+    message = Clock().clock
+    nanoseconds = int(round(seconds * 1e9))
+    message.sec, message.nanosec = divmod(nanoseconds, 10 ** 9)
+    return message
 
 
 class SimNode(Node):
 
     def __init__(self) -> None:
         super().__init__('sim')
-        self.declare_parameter('rate_hz', 500.0, ParameterDescriptor(
-            description='physics and /joint_states rate (Hz); the UR10e RTDE rate is 500',
-            read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=100.0, to_value=2000.0)]))
-        self.declare_parameter('gui', False, ParameterDescriptor(
+        declare = self.declare_parameter
+        declare('rate_hz', 500.0, ParameterDescriptor(
+            description='physics and state rate (Hz); the UR10e RTDE rate is 500',
+            read_only=True, floating_point_range=_float_range(100.0, 2000.0)))
+        declare('gui', False, ParameterDescriptor(
             description='open the PyBullet GUI (needs a display)', read_only=True))
+        declare('time_mode', 'real_time', ParameterDescriptor(
+            description="'real_time' (paced to the wall clock) or 'fast' (as fast as "
+                        'possible, in lockstep with the controller)', read_only=True))
+        declare('with_belt', True, ParameterDescriptor(
+            description='simulate the belt (false: the arm and board only)', read_only=True))
+        declare('seed', -1, ParameterDescriptor(
+            description='truth seed used by ~/reset; -1: the nominal world',
+            integer_range=[IntegerRange(from_value=-1, to_value=2 ** 31 - 1, step=1)]))
+        defaults = Randomisation()
+        for name, high, description in (
+                ('target_offset_radius', 0.01, 'target pulley offset, radius of the disc (m)'),
+                ('rest_length_spread', 0.05, 'belt rest length spread, relative +-'),
+                ('stiffness_spread', 0.5, 'belt stiffness spread, relative +-'),
+                ('damping_spread', 0.9, 'belt damping spread, relative +-'),
+                ('friction_spread', 0.5, 'belt friction spread, absolute +-')):
+            declare(name, getattr(defaults, name), ParameterDescriptor(
+                description=f'{description}; applied at the next ~/reset with seed >= 0',
+                floating_point_range=_float_range(0.0, high)))
+        declare('tension_limit', 40.0, ParameterDescriptor(
+            description='belt tension the episode must stay below to succeed (N)',
+            floating_point_range=_float_range(1.0, 500.0)))
+        declare('human_wrench_timeout', 0.1, ParameterDescriptor(
+            description='stop applying /human/wrench this long (sim s) after the last one',
+            floating_point_range=_float_range(0.002, 10.0)))
+        declare('lockstep_timeout', 0.05, ParameterDescriptor(
+            description='fast mode: wall seconds to wait for a command after each state',
+            floating_point_range=_float_range(0.0001, 10.0)))
+        declare('force_noise', SensorNoise.force, ParameterDescriptor(
+            description='wrist sensor force noise, standard deviation (N)', read_only=True,
+            floating_point_range=_float_range(0.0, 50.0)))
+        declare('torque_noise', SensorNoise.torque, ParameterDescriptor(
+            description='wrist sensor torque noise, standard deviation (N m)', read_only=True,
+            floating_point_range=_float_range(0.0, 5.0)))
+        declare('marker_rate_hz', 20.0, ParameterDescriptor(
+            description='rate of /sim/belt_markers (sim Hz)',
+            floating_point_range=_float_range(0.1, 500.0)))
+
+        self.time_mode = self.get_parameter('time_mode').value
+        if self.time_mode not in TIME_MODES:
+            raise ValueError(f"parameter time_mode: must be one of {TIME_MODES}, got "
+                             f"{self.time_mode!r}")
         rate_hz = self.get_parameter('rate_hz').value
-        self.world = SimWorld(timestep=1.0 / rate_hz, gui=self.get_parameter('gui').value)
-        self.joint_names = list(self.world.robot_config.joint_names)
-        self._lower = self.world.robot_config.urdf_limits.lower
-        self._upper = self.world.robot_config.urdf_limits.upper
+        noise = SensorNoise(self.get_parameter('force_noise').value,
+                            self.get_parameter('torque_noise').value)
+        # Validate the randomisation now, so a bad spread fails at start, not at reset.
+        self._randomisation()
+        world = SimWorld(timestep=1.0 / rate_hz, gui=self.get_parameter('gui').value,
+                         with_belt=self.get_parameter('with_belt').value, noise=noise)
+        self.world = world
+        world.reset(self._truth_from_parameters())
+        self.joint_names = list(world.robot_config.joint_names)
+        self._lower = world.robot_config.urdf_limits.lower
+        self._upper = world.robot_config.urdf_limits.upper
+        self._cached = {name: self.get_parameter(name).value for name in (
+            'tension_limit', 'human_wrench_timeout', 'lockstep_timeout', 'marker_rate_hz')}
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
 
         self.joint_state_publisher = self.create_publisher(JointState, JOINT_STATE_TOPIC,
                                                            STATE_PUBLISHER_QOS)
+        self.wrench_publisher = self.create_publisher(WrenchStamped, WRENCH_TOPIC,
+                                                      STATE_PUBLISHER_QOS)
+        self.clock_publisher = self.create_publisher(Clock, '/clock', STATE_PUBLISHER_QOS)
+        self.belt_state_publisher = self.create_publisher(Vector3Stamped, BELT_STATE_TOPIC,
+                                                          STATE_PUBLISHER_QOS)
+        self.marker_publisher = self.create_publisher(MarkerArray, BELT_MARKERS_TOPIC, 10)
+        self.pulley_publisher = self.create_publisher(PoseArray, PULLEY_POSES_TOPIC,
+                                                      LATCHED_QOS)
+        self.truth_publisher = self.create_publisher(String, TRUTH_TOPIC, LATCHED_QOS)
+        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
-        self._lock = threading.Lock()
+        self.create_subscription(WrenchStamped, HUMAN_WRENCH_TOPIC, self._on_human_wrench,
+                                 COMMAND_QOS)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/evaluate', self._on_evaluate)
+        self.create_service(SetBool, '~/grasp', self._on_grasp)
+
+        self._world_lock = threading.Lock()   # the world: physics thread vs services
+        self._input_lock = threading.Lock()   # pending inputs from callbacks
         self._pending_command: np.ndarray | None = None
+        self._command_arrived = threading.Event()
+        self._human: tuple[np.ndarray, np.ndarray, int] | None = None  # force, torque, step
+        self._total_steps = 0                 # sim steps since start: /clock never runs back
+        self._stats = {'lockstep_misses': 0, 'commands_applied': 0, 'commands_rejected': 0,
+                       'human_wrenches': 0, 'resets': 0}
+        self._controller_present = False
+        self._rate_window = (time.monotonic(), 0)
+        self._real_time_factor = 0.0
+        self._publish_latched()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='physics', daemon=True)
         self._thread.start()
-        self.get_logger().info(f'simulating the UR10e at {rate_hz:.0f} Hz (real time)')
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f'simulating the UR10e at {rate_hz:.0f} Hz ({self.time_mode}), belt '
+            f'{"on" if world.belt is not None else "off"}, truth seed {world.truth.seed}')
 
+    # --- parameters ----------------------------------------------------------------------
+    def _randomisation(self) -> Randomisation:
+        names = ('target_offset_radius', 'rest_length_spread', 'stiffness_spread',
+                 'damping_spread', 'friction_spread')
+        return Randomisation(**{name: self.get_parameter(name).value for name in names})
+
+    def _truth_from_parameters(self):
+        seed = self.get_parameter('seed').value
+        board = self.world.nominal_board
+        return nominal_truth(board) if seed < 0 else sample_truth(board, seed,
+                                                                  self._randomisation())
+
+    def _validate_parameters(self, parameters) -> SetParametersResult:
+        spreads = {parameter.name: parameter.value for parameter in parameters
+                   if parameter.name in Randomisation.__dataclass_fields__}
+        if spreads:
+            try:
+                current = self._randomisation().__dict__
+                Randomisation(**{**current, **spreads})
+            except ValueError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _on_parameters_set(self, parameters) -> None:
+        for parameter in parameters:
+            if parameter.name in self._cached:
+                self._cached[parameter.name] = parameter.value
+
+    # --- inputs --------------------------------------------------------------------------
     def _on_command(self, message: Float64MultiArray) -> None:
         command = np.asarray(message.data, dtype=float)
         if command.shape != (len(self.joint_names),) or not np.all(np.isfinite(command)):
-            self.get_logger().warn(
-                f'ignoring command {list(message.data)}: needs {len(self.joint_names)} '
-                'finite joint positions', throttle_duration_sec=1.0)
+            self._reject(f'ignoring command {list(message.data)}: needs '
+                         f'{len(self.joint_names)} finite joint positions; holding the last one')
             return
         if np.any(command < self._lower) or np.any(command > self._upper):
-            self.get_logger().warn(f'ignoring command outside the joint limits: {command}',
+            self._reject(f'ignoring command outside the joint limits: {command.tolist()}; '
+                         'holding the last one')
+            return
+        with self._input_lock:
+            self._pending_command = command
+        self._command_arrived.set()
+
+    def _reject(self, text: str) -> None:
+        self._stats['commands_rejected'] += 1
+        self.get_logger().warn(text, throttle_duration_sec=1.0)
+        self._command_arrived.set()  # a reply all the same: the lockstep need not wait
+
+    def _on_human_wrench(self, message: WrenchStamped) -> None:
+        force = np.array([message.wrench.force.x, message.wrench.force.y,
+                          message.wrench.force.z])
+        torque = np.array([message.wrench.torque.x, message.wrench.torque.y,
+                           message.wrench.torque.z])
+        if not (np.all(np.isfinite(force)) and np.all(np.isfinite(torque))):
+            self.get_logger().warn('ignoring /human/wrench with NaN', throttle_duration_sec=1.0)
+            return
+        frame = message.header.frame_id
+        config = self.world.robot_config
+        if frame in ('', config.base_frame):
+            rotation = np.eye(3)
+        elif frame == config.tool_frame:
+            with self._world_lock:
+                rotation = self.world.tool_pose()[:3, :3]
+        else:
+            self.get_logger().warn(f"ignoring /human/wrench in frame {frame!r}: use "
+                                   f"'{config.base_frame}' or '{config.tool_frame}'",
                                    throttle_duration_sec=1.0)
             return
-        with self._lock:
-            self._pending_command = command
+        with self._input_lock:
+            self._human = (rotation @ force, rotation @ torque, self._total_steps)
+            self._stats['human_wrenches'] += 1
 
+    # --- services ------------------------------------------------------------------------
+    def _on_reset(self, request, response):
+        try:
+            truth = self._truth_from_parameters()
+        except ValueError as error:
+            response.success, response.message = False, str(error)
+            return response
+        with self._world_lock:
+            self.world.reset(truth)
+            with self._input_lock:
+                self._pending_command = None
+                self._human = None
+            self._stats['resets'] += 1
+            self._stats['lockstep_misses'] = 0
+        self._publish_latched()
+        response.success = True
+        response.message = json.dumps({'truth': truth.to_dict()})
+        self.get_logger().info(f'reset: truth seed {truth.seed}')
+        return response
+
+    def _on_evaluate(self, request, response):
+        with self._world_lock:
+            metrics = self.world.evaluate(self._cached['tension_limit'])
+        metrics['lockstep_misses'] = self._stats['lockstep_misses']
+        metrics['time_mode'] = self.time_mode
+        response.success = bool(metrics['success'])
+        response.message = json.dumps(metrics)
+        return response
+
+    def _on_grasp(self, request, response):
+        with self._world_lock:
+            if request.data:
+                response.success = self.world.grasp()
+                response.message = ('holding the belt' if response.success else
+                                    'no belt within reach of the gripper')
+            else:
+                self.world.release()
+                response.success, response.message = True, 'released'
+        return response
+
+    # --- physics thread ------------------------------------------------------------------
     def _run(self) -> None:
-        period = self.world.timestep
+        world = self.world
+        period = world.timestep
+        fast = self.time_mode == 'fast'
         next_tick = time.monotonic()
-        message = JointState(name=self.joint_names)
+        joint_state = JointState(name=self.joint_names)
+        wrench = WrenchStamped()
+        wrench.header.frame_id = world.robot_config.tool_frame
+        belt_state = Vector3Stamped()
+        clock = Clock()
         while not self._stop.is_set():
-            with self._lock:
-                command, self._pending_command = self._pending_command, None
-            if command is not None:
-                self.world.command(command)
-            self.world.step()
-            reading = self.world.joints()
-            message.header.stamp = self.get_clock().now().to_msg()
-            message.position = reading.position.tolist()
-            message.velocity = reading.velocity.tolist()
-            message.effort = reading.effort.tolist()
-            self.joint_state_publisher.publish(message)
-            next_tick += period
-            delay = next_tick - time.monotonic()
-            if delay > 0.0:
-                time.sleep(delay)
-            elif delay < -0.1:
-                next_tick = time.monotonic()  # fell far behind (e.g. suspended): resync
+            self._command_arrived.clear()
+            with self._world_lock:
+                self._apply_inputs()
+                world.step()
+                self._total_steps += 1
+                sim_time = self._total_steps * period
+                reading = world.joints()
+                measured = world.wrench()
+                belt = world.belt
+                if belt is not None:
+                    belt_state.vector.x = belt.elongation()
+                    belt_state.vector.y = world.elongation_rate
+                    belt_state.vector.z = belt.tension()
+                    markers = self._markers_due() and self._belt_markers()
+                else:
+                    markers = None
+            stamp = _stamp(sim_time) if fast else self.get_clock().now().to_msg()
+            clock.clock = _stamp(sim_time)
+            self.clock_publisher.publish(clock)
+            joint_state.header.stamp = stamp
+            joint_state.position = reading.position.tolist()
+            joint_state.velocity = reading.velocity.tolist()
+            joint_state.effort = reading.effort.tolist()
+            self.joint_state_publisher.publish(joint_state)
+            wrench.header.stamp = stamp
+            (wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z,
+             wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z) = \
+                measured.tolist()
+            self.wrench_publisher.publish(wrench)
+            if belt is not None:
+                belt_state.header.stamp = stamp
+                self.belt_state_publisher.publish(belt_state)
+            if markers:
+                self.marker_publisher.publish(markers)
+            if fast:
+                self._lockstep()
+            else:
+                next_tick += period
+                delay = next_tick - time.monotonic()
+                if delay > 0.0:
+                    time.sleep(delay)
+                elif delay < -0.1:
+                    next_tick = time.monotonic()  # fell far behind (e.g. suspended): resync
+
+    def _apply_inputs(self) -> None:
+        with self._input_lock:
+            command, self._pending_command = self._pending_command, None
+            human = self._human
+        if command is not None:
+            self.world.command(command)
+            self._stats['commands_applied'] += 1
+        timeout_steps = self._cached['human_wrench_timeout'] / self.world.timestep
+        if human is not None and self._total_steps - human[2] <= timeout_steps:
+            self.world.set_external_wrench(human[0], human[1])
+        else:
+            self.world.set_external_wrench(np.zeros(3), np.zeros(3))
+
+    def _lockstep(self) -> None:
+        if self._total_steps % PUBLISHER_CHECK_PERIOD == 1:
+            self._controller_present = self.count_publishers(COMMAND_TOPIC) > 0
+        if not self._controller_present:
+            return
+        if not self._command_arrived.wait(self._cached['lockstep_timeout']):
+            self._stats['lockstep_misses'] += 1
+
+    def _markers_due(self) -> bool:
+        interval = max(1, round(1.0 / (self._cached['marker_rate_hz'] * self.world.timestep)))
+        return self._total_steps % interval == 0
+
+    def _belt_markers(self) -> MarkerArray:
+        belt = self.world.belt
+        strip = Marker(ns='belt', id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+        strip.header.frame_id = self.world.robot_config.base_frame
+        strip.scale.x = belt.parameters.diameter
+        strip.pose.orientation.w = 1.0
+        strip.color.r, strip.color.g, strip.color.b, strip.color.a = 0.9, 0.5, 0.1, 1.0
+        positions = belt.positions
+        strip.points = [Point(x=float(x), y=float(y), z=float(z))
+                        for x, y, z in np.vstack([positions, positions[:1]])]
+        held = Marker(ns='belt', id=1, type=Marker.SPHERE,
+                      action=Marker.ADD if belt.held is not None else Marker.DELETE)
+        held.header.frame_id = strip.header.frame_id
+        held.scale.x = held.scale.y = held.scale.z = 0.008
+        held.pose.orientation.w = 1.0
+        held.color.g, held.color.a = 1.0, 1.0
+        if belt.held is not None:
+            held.pose.position = Point(**dict(zip('xyz', map(float, positions[belt.held]))))
+        return MarkerArray(markers=[strip, held])
+
+    # --- latched and periodic ------------------------------------------------------------
+    def _publish_latched(self) -> None:
+        with self._world_lock:
+            truth = self.world.truth.to_dict()
+            poses = self.world.pulley_poses()
+        truth['pulley_order'] = list(poses)
+        self.truth_publisher.publish(String(data=json.dumps(truth)))
+        message = PoseArray()
+        message.header.frame_id = self.world.robot_config.base_frame
+        message.header.stamp = self.get_clock().now().to_msg()
+        message.poses = [matrix_to_pose(pose) for pose in poses.values()]
+        self.pulley_publisher.publish(message)
+
+    def _publish_diagnostics(self) -> None:
+        now, steps = time.monotonic(), self._total_steps
+        began, began_steps = self._rate_window
+        if now > began:
+            self._real_time_factor = (steps - began_steps) * self.world.timestep / (now - began)
+        self._rate_window = (now, steps)
+        with self._world_lock:
+            tension = self.world.belt.tension() if self.world.belt is not None else 0.0
+            holding = self.world.holding
+            episode = self.world.time
+        values = {'time_mode': self.time_mode, 'sim_time_s': f'{steps * self.world.timestep:.3f}',
+                  'episode_time_s': f'{episode:.3f}',
+                  'real_time_factor': f'{self._real_time_factor:.2f}',
+                  'controller_in_lockstep': str(self._controller_present),
+                  'belt_tension_n': f'{tension:.3f}', 'holding_belt': str(holding),
+                  **{name: str(value) for name, value in self._stats.items()}}
+        level = DiagnosticStatus.OK
+        message = 'running'
+        if self._stats['lockstep_misses']:
+            level, message = DiagnosticStatus.WARN, 'commands missed the lockstep'
+        status = DiagnosticStatus(level=level, name='sim: physics', message=message,
+                                  hardware_id='pybullet',
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_publisher.publish(array)
 
     def destroy_node(self) -> None:
         self._stop.set()
+        self._command_arrived.set()
         self._thread.join(timeout=2.0)
         self.world.close()
         super().destroy_node()
