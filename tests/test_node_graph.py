@@ -19,7 +19,7 @@ NODE_EXECUTABLES = {
     'demo_recorder': {'recorder': 'recorder'},
     'bc_policy': {'policy_server': 'policy_server'},
 }
-TOOL_EXECUTABLES = {'sim_bridge': {'demo'}}
+TOOL_EXECUTABLES = {'sim_bridge': {'demo', 'pull_test'}}
 WORKSPACE_INSTALL = Path(__file__).resolve().parents[1] / 'ros2_ws' / 'install'
 
 

@@ -20,10 +20,11 @@ the physical one at any step. Contacts take part in that solve (a touching node 
 along its surfaces, or sticks by Coulomb's law) and are then enforced by projection out of
 the task board's solids, the same primitives PyBullet builds from the task board.
 
-Mass scaling: the solver accelerates `inertial_mass` (default 0.1 kg) while gravity pulls
-with the belt's own weight; a heavier inertia keeps the per-substep motion near kinks small.
-Its cost is an inertial force of inertial_mass x acceleration, about 0.05 N at the
-gripper's 0.5 m/s^2, well under the wrist sensor's noise.
+Mass scaling: the solver accelerates `inertial_mass` (default 0.15 kg) while gravity pulls
+with the belt's own weight; a heavier inertia keeps the per-substep motion near kinks small
+(what matters is substep^2 / mass). Its costs: an inertial force of inertial_mass x
+acceleration, about 0.08 N at the gripper's 0.5 m/s^2, well under the wrist sensor's noise,
+and a slack belt that swings as if gravity were 25 times weaker.
 """
 
 from __future__ import annotations
@@ -47,9 +48,9 @@ class BeltParameters:
     friction: float           # Coulomb coefficient belt/board
     diameter: float = 0.004   # m, cross-section
     mass: float = 0.006       # kg: polyurethane (1.2 g/cm^3), 4 mm x 400 mm; its weight
-    inertial_mass: float = 0.1  # kg the solver accelerates (see below)
+    inertial_mass: float = 0.15  # kg the solver accelerates (see below)
     drag: float = 5.0         # 1/s, mass-proportional damping of node velocities (air)
-    substeps: int = 10        # per physics step: keeps each Newton step small near kinks
+    substeps: int = 6         # per physics step: keeps each Newton step small near kinks
     nodes: int = 80           # 5 mm apart: gaps between the 4 mm node spheres stay
     #                           narrower than the 3 mm flanges, so a flange cannot slip through
 

@@ -143,7 +143,7 @@ def _thomas(lower, diagonal, upper, rhs):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def step(positions, velocities, edge_force, stuck, held, hold_start, hold_end, dt, substeps,
          rest_edge, edge_stiffness, loop_damping_coefficient, rest_length, inverse_mass,
          gravity, friction, drag, radius, cylinders, plate):

@@ -46,6 +46,7 @@ PULLEY_POSES_TOPIC = '/sim/pulley_poses'
 TRUTH_TOPIC = '/sim/truth'
 TIME_MODES = ('real_time', 'fast')
 PUBLISHER_CHECK_PERIOD = 250  # steps between looks for a controller on the command topic
+NO_CONTROLLER_WAIT = 1.0      # s a reset waits for a first command with no controller around
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -158,6 +159,10 @@ class SimNode(Node):
         self._controller_present = False
         self._rate_window = (time.monotonic(), 0)
         self._real_time_factor = 0.0
+        self._messages = {'joints': JointState(name=self.joint_names),
+                          'wrench': WrenchStamped(), 'belt': Vector3Stamped(), 'clock': Clock()}
+        self._messages['wrench'].header.frame_id = world.robot_config.tool_frame
+        self._hold_for_command = False
         self._publish_latched()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='physics', daemon=True)
@@ -208,6 +213,7 @@ class SimNode(Node):
             return
         with self._input_lock:
             self._pending_command = command
+        self._controller_present = True  # a command proves it: lockstep from now on
         self._command_arrived.set()
 
     def _reject(self, text: str) -> None:
@@ -253,9 +259,16 @@ class SimNode(Node):
                 self._human = None
             self._stats['resets'] += 1
             self._stats['lockstep_misses'] = 0
+            self._hold_for_command = self.time_mode == 'fast'
+            self._controller_present = self.count_publishers(COMMAND_TOPIC) > 0
+            # The reset state gets a time of its own: one step on from the last state.
+            self._total_steps += 1
+            reset_time = self._total_steps * self.world.timestep
+        self._command_arrived.set()  # end a lockstep wait on a state from before the reset
         self._publish_latched()
         response.success = True
-        response.message = json.dumps({'truth': truth.to_dict()})
+        # The sim time of the episode's first state: in fast mode /joint_states carries it.
+        response.message = json.dumps({'truth': truth.to_dict(), 'sim_time_s': reset_time})
         self.get_logger().info(f'reset: truth seed {truth.seed}')
         return response
 
@@ -281,51 +294,29 @@ class SimNode(Node):
 
     # --- physics thread ------------------------------------------------------------------
     def _run(self) -> None:
-        world = self.world
-        period = world.timestep
+        period = self.world.timestep
         fast = self.time_mode == 'fast'
         next_tick = time.monotonic()
-        joint_state = JointState(name=self.joint_names)
-        wrench = WrenchStamped()
-        wrench.header.frame_id = world.robot_config.tool_frame
-        belt_state = Vector3Stamped()
-        clock = Clock()
         while not self._stop.is_set():
             self._command_arrived.clear()
-            with self._world_lock:
-                self._apply_inputs()
-                world.step()
-                self._total_steps += 1
-                sim_time = self._total_steps * period
-                reading = world.joints()
-                measured = world.wrench()
-                belt = world.belt
-                if belt is not None:
-                    belt_state.vector.x = belt.elongation()
-                    belt_state.vector.y = world.elongation_rate
-                    belt_state.vector.z = belt.tension()
-                    markers = self._markers_due() and self._belt_markers()
-                else:
-                    markers = None
-            stamp = _stamp(sim_time) if fast else self.get_clock().now().to_msg()
-            clock.clock = _stamp(sim_time)
-            self.clock_publisher.publish(clock)
-            joint_state.header.stamp = stamp
-            joint_state.position = reading.position.tolist()
-            joint_state.velocity = reading.velocity.tolist()
-            joint_state.effort = reading.effort.tolist()
-            self.joint_state_publisher.publish(joint_state)
-            wrench.header.stamp = stamp
-            (wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z,
-             wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z) = \
-                measured.tolist()
-            self.wrench_publisher.publish(wrench)
-            if belt is not None:
-                belt_state.header.stamp = stamp
-                self.belt_state_publisher.publish(belt_state)
-            if markers:
-                self.marker_publisher.publish(markers)
-            if fast:
+            try:
+                stepped = self._publish_state()
+            except Exception:  # noqa: BLE001  (publishing after shutdown: just stop)
+                if not self.context.ok():
+                    return
+                raise
+            if fast and not stepped:
+                # Just reset: the episode's first command decides its step 1, so wait for it
+                # (however long the controller takes to see the reset state).
+                alone_since = time.monotonic()
+                while not self._stop.is_set() and not self._command_arrived.wait(0.1):
+                    if self.count_publishers(COMMAND_TOPIC) > 0:
+                        alone_since = time.monotonic()
+                    elif time.monotonic() - alone_since > NO_CONTROLLER_WAIT:
+                        break  # nobody to wait for: free-run
+                with self._world_lock:
+                    self._hold_for_command = False
+            elif fast:
                 self._lockstep()
             else:
                 next_tick += period
@@ -334,6 +325,46 @@ class SimNode(Node):
                     time.sleep(delay)
                 elif delay < -0.1:
                     next_tick = time.monotonic()  # fell far behind (e.g. suspended): resync
+
+    def _publish_state(self) -> bool:
+        """Step the world (unless holding at a reset) and publish its state; True if stepped."""
+        world, messages = self.world, self._messages
+        with self._world_lock:
+            step = not self._hold_for_command
+            if step:
+                self._apply_inputs()
+                world.step()
+                self._total_steps += 1
+            sim_time = self._total_steps * world.timestep
+            reading = world.joints()
+            measured = world.wrench()
+            belt = world.belt
+            if belt is not None:
+                messages['belt'].vector.x = belt.elongation()
+                messages['belt'].vector.y = world.elongation_rate
+                messages['belt'].vector.z = belt.tension()
+            markers = self._belt_markers() if belt is not None and self._markers_due() else None
+        stamp = _stamp(sim_time) if self.time_mode == 'fast' else self.get_clock().now().to_msg()
+        messages['clock'].clock = _stamp(sim_time)
+        self.clock_publisher.publish(messages['clock'])
+        joint_state = messages['joints']
+        joint_state.header.stamp = stamp
+        joint_state.position = reading.position.tolist()
+        joint_state.velocity = reading.velocity.tolist()
+        joint_state.effort = reading.effort.tolist()
+        self.joint_state_publisher.publish(joint_state)
+        wrench = messages['wrench']
+        wrench.header.stamp = stamp
+        (wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z,
+         wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z) = \
+            measured.tolist()
+        self.wrench_publisher.publish(wrench)
+        if belt is not None:
+            messages['belt'].header.stamp = stamp
+            self.belt_state_publisher.publish(messages['belt'])
+        if markers is not None:
+            self.marker_publisher.publish(markers)
+        return step
 
     def _apply_inputs(self) -> None:
         with self._input_lock:

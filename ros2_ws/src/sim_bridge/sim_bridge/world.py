@@ -67,7 +67,7 @@ class SimWorld:
     def __init__(self, timestep: float = 0.002, gui: bool = False,
                  robot: RobotConfig | None = None, board: TaskBoard | None = None,
                  truth: Truth | None = None, with_belt: bool = True,
-                 noise: SensorNoise = SensorNoise(), belt_substeps: int = 10) -> None:
+                 noise: SensorNoise = SensorNoise(), belt_substeps: int | None = None) -> None:
         if not 1e-4 <= timestep <= 0.01:
             raise ValueError(f'timestep must be within [1e-4, 0.01] s, got {timestep}')
         self.timestep = timestep
@@ -150,7 +150,8 @@ class SimWorld:
         parameters = BeltParameters(
             rest_length=truth.rest_length, axial_stiffness=truth.axial_stiffness,
             damping=truth.damping, friction=truth.friction,
-            diameter=board.belt.cross_section_diameter, substeps=self.belt_substeps)
+            diameter=board.belt.cross_section_diameter,
+            **({} if self.belt_substeps is None else {'substeps': self.belt_substeps}))
         solids = BoardSolids(board)
         if shape == 'start':
             board_path = start_path(board, truth.rest_length, START_STRETCH, board_p_grasp)

@@ -1,0 +1,266 @@
+"""The `sim` node as its own process: lockstep fast mode, services, inputs, wrist sensor.
+
+A scripted controller in the test process answers every state with the next command of a
+fixed sequence, as the lockstep protocol (docs/SIM_BRIDGE.md) asks a controller to.
+"""
+
+import json
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseArray, Vector3Stamped, WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import SetBool, Trigger
+
+from belt_description.process_graph import NodeProcess
+from belt_description.robot import load_robot_config
+from belt_description.ros_helpers import COMMAND_QOS, LATCHED_QOS
+from conftest import wait_until
+
+COMMAND_TOPIC = '/forward_position_controller/commands'
+RELIABLE_ALL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                          reliability=ReliabilityPolicy.RELIABLE)
+HOME = load_robot_config().home
+STEP_NS = 2_000_000  # the sim's 500 Hz step
+
+
+def stamp_ns(message) -> int:
+    return message.header.stamp.sec * 10 ** 9 + message.header.stamp.nanosec
+
+
+class SimClient(Node):
+    """Records the sim's state and, once armed, answers each state with the next command."""
+
+    def __init__(self) -> None:
+        super().__init__('sim_test_client')
+        self.joint_states: list[JointState] = []
+        self.belt_states: dict[int, np.ndarray] = {}
+        self.wrenches: list[np.ndarray] = []
+        self.truth: dict | None = None
+        self.commands: np.ndarray | None = None
+        self.next_ns: int | None = None
+        self.answered: list[np.ndarray] = []   # joint positions of the states answered
+        self.answered_ns: list[int] = []
+        self._publisher = None  # created when first needed: its presence engages the lockstep
+        self.human = self.create_publisher(WrenchStamped, '/human/wrench', COMMAND_QOS)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state,
+                                 RELIABLE_ALL)
+        self.create_subscription(Vector3Stamped, '/sim/belt_state', self._on_belt, RELIABLE_ALL)
+        self.create_subscription(String, '/sim/truth', self._on_truth, LATCHED_QOS)
+
+    def listen_to_wrist(self) -> None:
+        self.create_subscription(WrenchStamped, '/force_torque_sensor_broadcaster/wrench',
+                                 self._on_wrench, RELIABLE_ALL)
+
+    def _on_joint_state(self, message: JointState) -> None:
+        self.joint_states.append(message)
+        self._answer(message)
+
+    @property
+    def publisher(self):
+        if self._publisher is None:
+            self._publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
+                                                    COMMAND_QOS)
+        return self._publisher
+
+    def arm(self, commands: np.ndarray, start_ns: int) -> None:
+        """Answer the states from `start_ns` on, one per step, including any that came
+        before this call; states of other times (older, repeated) are not answered."""
+        self.commands, self.next_ns = commands, start_ns
+        for message in list(self.joint_states):
+            self._answer(message)
+
+    def _answer(self, message: JointState) -> None:
+        if self.commands is None or stamp_ns(message) != self.next_ns:
+            return
+        self.next_ns += STEP_NS
+        index = len(self.answered)
+        if index < len(self.commands):
+            self.answered.append(np.array(message.position))
+            self.answered_ns.append(stamp_ns(message))
+        # After the sequence: keep holding the last command, as a controller would.
+        self.publisher.publish(Float64MultiArray(
+            data=self.commands[min(index, len(self.commands) - 1)].tolist()))
+
+    def _on_belt(self, message: Vector3Stamped) -> None:
+        self.belt_states[stamp_ns(message)] = np.array([message.vector.x, message.vector.y,
+                                                        message.vector.z])
+
+    def _on_wrench(self, message: WrenchStamped) -> None:
+        force, torque = message.wrench.force, message.wrench.torque
+        self.wrenches.append(np.array([force.x, force.y, force.z, torque.x, torque.y, torque.z]))
+
+    def _on_truth(self, message: String) -> None:
+        self.truth = json.loads(message.data)
+
+    def call(self, service_type, name: str, request, timeout: float = 20.0):
+        client = self.create_client(service_type, name)
+        assert client.wait_for_service(timeout_sec=timeout), f'{name} never came up'
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
+        assert future.done(), f'{name} did not answer'
+        return future.result()
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.01)
+
+
+@pytest.fixture
+def client():
+    rclpy.init()
+    node = SimClient()
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def start_sim(tmp_path, name: str, **parameters) -> NodeProcess:
+    return NodeProcess('sim_bridge', 'sim', parameters,
+                       log_path=tmp_path / f'{name}.log').start()
+
+
+def scripted_commands(steps: int) -> np.ndarray:
+    """A smooth sweep of every joint around home, 0.04 rad over `steps` steps."""
+    phase = np.linspace(0.0, 2.0 * np.pi, steps)[:, None]
+    return HOME + 0.04 * np.sin(phase + np.arange(6))
+
+
+def lockstep_episode(client: SimClient, commands: np.ndarray) -> tuple[dict, float]:
+    """Reset the sim, answer every state with the next command; returns results and the
+    wall time the episode took."""
+    assert wait_until(lambda: client.publisher.get_subscription_count() >= 1, 20.0, client)
+    client.spin_for(0.5)  # let the sim's discovery see this controller too
+    reply = client.call(Trigger, '/sim/reset', Trigger.Request())
+    assert reply.success, reply.message
+    began = time.monotonic()
+    client.arm(commands, int(round(json.loads(reply.message)['sim_time_s'] * 1e9)))
+    done = wait_until(lambda: len(client.answered) == len(commands), 60.0, client, 0.001)
+    assert done, (f'answered {len(client.answered)} of {len(commands)} states, waiting for '
+                  f'{client.next_ns} ns; last state seen at '
+                  f'{stamp_ns(client.joint_states[-1]) if client.joint_states else None} ns')
+    elapsed = time.monotonic() - began
+    client.spin_for(0.2)
+    belt = np.array([client.belt_states[t] for t in client.answered_ns])
+    return {'positions': np.array(client.answered), 'belt': belt,
+            'stamps': np.array(client.answered_ns)}, elapsed
+
+
+def test_fast_mode_is_deterministic_and_faster_than_real_time(client, tmp_path):
+    commands = scripted_commands(1000)
+    runs = []
+    for run in range(2):
+        process = start_sim(tmp_path, f'fast{run}', time_mode='fast', seed=7,
+                            lockstep_timeout=2.0)
+        try:
+            result, elapsed = lockstep_episode(client, commands)
+            diagnostics = client.call(Trigger, '/sim/evaluate', Trigger.Request())
+        finally:
+            assert process.stop() == 0, (tmp_path / f'fast{run}.log').read_text()
+        runs.append((result, elapsed, json.loads(diagnostics.message)))
+        client.answered, client.answered_ns, client.next_ns = [], [], None
+        client.commands, client.belt_states, client.joint_states = None, {}, []
+    (first, first_wall, first_metrics), (second, second_wall, second_metrics) = runs
+    # One state per step, 2 ms apart, no lockstep misses, the commands were followed.
+    assert np.all(np.diff(first['stamps']) == STEP_NS)
+    assert first_metrics['lockstep_misses'] == 0 and second_metrics['lockstep_misses'] == 0
+    assert np.max(np.abs(first['positions'][-1] - commands[-2])) < 0.01
+    # Bitwise identical joint and belt trajectories.
+    assert np.array_equal(first['positions'], second['positions'])
+    assert np.array_equal(first['belt'], second['belt'])
+    factor = len(commands) * 0.002 / max(first_wall, second_wall)
+    print(f'fast mode in lockstep with this Python controller: {factor:.2f} x real time')
+    assert factor > 0.3  # bounded by the controller's turnaround, not the sim
+
+
+def free_running_factor(client: SimClient, seconds: float = 2.0) -> float:
+    """Sim seconds per wall second from fast-mode /joint_states stamps (sim time)."""
+    assert wait_until(lambda: len(client.joint_states) > 10, 20.0, client)
+    first, began = stamp_ns(client.joint_states[-1]), time.monotonic()
+    client.spin_for(seconds)
+    return (stamp_ns(client.joint_states[-1]) - first) * 1e-9 / (time.monotonic() - began)
+
+
+def test_services_truth_and_pulley_poses(client, tmp_path):
+    process = start_sim(tmp_path, 'services', time_mode='fast', seed=3)
+    poses: list[PoseArray] = []
+    client.create_subscription(PoseArray, '/sim/pulley_poses', poses.append, LATCHED_QOS)
+    try:
+        # No controller on the command topic: fast mode free-runs, faster than real time.
+        factor = free_running_factor(client)
+        print(f'fast mode free-running (belt on, no controller): {factor:.2f} x real time')
+        assert factor > 1.0
+        assert wait_until(lambda: client.truth is not None and poses, 20.0, client)
+        assert client.truth['seed'] == 3
+        assert client.truth['pulley_order'] == ['large', 'small']
+        assert len(poses[-1].poses) == 2 and poses[-1].header.frame_id == 'base_link'
+        # The target's true pose differs from nominal by the published offset.
+        offset = np.hypot(*client.truth['target_offset_m'])
+        assert 0.0 < offset <= 0.002
+        nominal_small_x = 0.70 + 0.065
+        true_small = poses[-1].poses[1].position
+        assert np.hypot(true_small.x - nominal_small_x, true_small.y) == pytest.approx(
+            offset, abs=1e-9)
+
+        first = client.call(Trigger, '/sim/reset', Trigger.Request())
+        again = client.call(Trigger, '/sim/reset', Trigger.Request())
+        assert json.loads(first.message)['truth'] == json.loads(again.message)['truth']
+
+        evaluation = client.call(Trigger, '/sim/evaluate', Trigger.Request())
+        metrics = json.loads(evaluation.message)
+        assert evaluation.success is False and metrics['seated'] is False
+        assert metrics['released'] is False and metrics['tension_limit_n'] == 40.0
+
+        released = client.call(SetBool, '/sim/grasp', SetBool.Request(data=False))
+        assert released.success
+        regrasp = client.call(SetBool, '/sim/grasp', SetBool.Request(data=True))
+        assert regrasp.success, regrasp.message  # the belt is still at the gripper point
+    finally:
+        assert process.stop() == 0, (tmp_path / 'services.log').read_text()
+
+
+def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path):
+    client.listen_to_wrist()
+    process = start_sim(tmp_path, 'realtime', time_mode='real_time', with_belt=False)
+    try:
+        assert wait_until(lambda: len(client.joint_states) > 100, 20.0, client)
+        held = np.array(client.joint_states[-1].position)
+        for bad in ([0.0] * 5, [float('nan')] * 6, list(HOME + [0.0, 0.0, 7.0, 0, 0, 0])):
+            client.publisher.publish(Float64MultiArray(data=bad))
+            client.spin_for(0.2)
+        client.spin_for(0.3)
+        assert process.running()
+        assert np.max(np.abs(np.array(client.joint_states[-1].position) - held)) < 1e-4
+        log = (tmp_path / 'realtime.log').read_text()
+        assert 'ignoring command' in log and 'Traceback' not in log
+
+        # A 10 N push along base x: the wrist sensor reads it (tool frame), within noise.
+        client.wrenches.clear()
+        client.spin_for(1.0)
+        before = np.mean(client.wrenches, axis=0)
+        push = WrenchStamped()
+        push.header.frame_id = 'base_link'
+        push.wrench.force.x = 10.0
+        client.wrenches.clear()
+        deadline = time.monotonic() + 1.5
+        while time.monotonic() < deadline:
+            client.human.publish(push)
+            client.spin_for(0.02)
+        during = np.mean(client.wrenches[len(client.wrenches) // 3:], axis=0)
+        # At home tool z points down and tool x along base -y... whatever the pose, the
+        # push expressed in tool axes has the same magnitude.
+        change = during[:3] - before[:3]
+        assert np.linalg.norm(change) == pytest.approx(10.0, abs=0.6)
+        client.spin_for(0.5)  # the push goes stale after 0.1 s
+        client.wrenches.clear()
+        client.spin_for(1.0)
+        after = np.mean(client.wrenches, axis=0)
+        assert np.linalg.norm(after[:3] - before[:3]) < 0.6
+    finally:
+        assert process.stop() == 0, (tmp_path / 'realtime.log').read_text()
