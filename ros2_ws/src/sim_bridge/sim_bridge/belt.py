@@ -251,6 +251,7 @@ class Belt:
         self._velocities = np.zeros_like(self._positions)
         self.edge_force = np.zeros(count)  # N, per edge after the last step (< 0: pushed)
         self.stuck = np.zeros(count, dtype=bool)
+        self._loop_rate = np.zeros(1)      # m/s, the loop's elongation rate (damping)
         self.held: int | None = None
         self._held_position = np.zeros(3)  # board frame
         self.gripper_force = np.zeros(3)   # N, the belt's pull on the gripper (base frame)
@@ -325,7 +326,8 @@ class Belt:
             end_hold = start_hold
         held = -1 if self.held is None else self.held
         belt_kernels.step(
-            self._positions, self._velocities, self.edge_force, self.stuck, held, start_hold,
+            self._positions, self._velocities, self.edge_force, self.stuck, self._loop_rate,
+            held, start_hold,
             end_hold, dt, parameters.substeps, self.rest_edge, self.edge_stiffness,
             parameters.damping, parameters.rest_length, self._inverse_mass, self._gravity,
             parameters.friction, parameters.drag, self.radius, self._cylinders, self._plate)

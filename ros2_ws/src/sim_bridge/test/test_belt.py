@@ -1,0 +1,179 @@
+"""The belt model: solver, contact geometry against PyBullet, tension law, pull test data."""
+
+import csv
+
+import numpy as np
+import pybullet
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from pybullet_utils.bullet_client import BulletClient
+
+from belt_description.kinematics import Kinematics
+from belt_description.task_board import load_task_board
+from sim_bridge import belt_kernels
+from sim_bridge.belt import Belt, BeltParameters, BoardSolids, resample_closed, seated_path
+from sim_bridge.evaluation import seating
+from sim_bridge.pull_test import CSV_HEADER, PullSchedule, run, write_bag, write_csv
+from sim_bridge.truth import nominal_truth
+from sim_bridge.world import SimWorld
+
+BOARD = load_task_board()
+
+
+def test_cyclic_tridiagonal_solve_matches_a_dense_solve():
+    rng = np.random.default_rng(4)
+    count = 80
+    coupling = rng.uniform(-1.0, 1.0, count)
+    diagonal = np.abs(coupling) + np.abs(np.roll(coupling, 1)) + rng.uniform(0.1, 2.0, count)
+    matrix = np.diag(diagonal)
+    for edge in range(count):
+        matrix[edge, (edge + 1) % count] = matrix[(edge + 1) % count, edge] = coupling[edge]
+    rhs = rng.normal(size=count)
+    solution = belt_kernels.solve_cyclic(diagonal, coupling, rhs)
+    assert np.allclose(solution, np.linalg.solve(matrix, rhs), atol=1e-12)
+
+
+def test_board_solids_agree_with_pybullet_and_the_compiled_kernel():
+    solids = BoardSolids(BOARD)
+    client = BulletClient(connection_mode=pybullet.DIRECT)
+    try:
+        bodies = []
+        for primitive in BOARD.collision_primitives():
+            if primitive.shape != 'cylinder':
+                continue
+            radius, length = primitive.size
+            shape = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=radius,
+                                                height=length)
+            bodies.append(client.createMultiBody(0.0, shape, -1,
+                                                 list(primitive.base_T_primitive[:3, 3])))
+        probe = client.createMultiBody(0.0, client.createCollisionShape(
+            pybullet.GEOM_SPHERE, radius=1e-4), -1, [0.0, 0.0, 5.0])
+        rng = np.random.default_rng(2)
+        cylinders = np.column_stack([solids.centers, solids.radii, solids.lows, solids.highs])
+        plate = np.array([*solids.plate_half_xy, solids.plate_top])
+        distance, normal = np.empty(len(cylinders) + 1), np.empty((len(cylinders) + 1, 3))
+        checked = 0
+        for _ in range(200):
+            pulley = BOARD.pulleys[rng.choice(list(BOARD.pulleys))]
+            board_p = np.append(pulley.board_p_center[:2] + rng.uniform(-0.03, 0.03, 2),
+                                rng.uniform(0.005, 0.05))
+            numpy_distance, _ = solids.signed_distance(board_p[None])
+            belt_kernels.solid_distances(board_p, cylinders, plate, distance, normal)
+            assert min(distance) == pytest.approx(numpy_distance[0], abs=1e-12)
+            if numpy_distance[0] <= 1e-3:
+                continue  # PyBullet reports penetration depths only roughly
+            base_p = BOARD.base_T_board[:3, :3] @ board_p + BOARD.base_T_board[:3, 3]
+            client.resetBasePositionAndOrientation(probe, list(base_p), [0, 0, 0, 1])
+            bullet = min(point[8] for body in bodies
+                         for point in client.getClosestPoints(probe, body, 1.0))
+            plate_distance = board_p[2] - solids.plate_top
+            # Bullet keeps a collision margin of about 1 mm round convex shapes.
+            assert min(bullet, plate_distance) == pytest.approx(numpy_distance[0], abs=1.5e-3)
+            checked += 1
+        assert checked > 100
+    finally:
+        client.disconnect()
+
+
+def seated_belt(parameters: BeltParameters) -> Belt:
+    nodes = resample_closed(seated_path(BOARD), parameters.nodes)
+    base_nodes = nodes @ BOARD.base_T_board[:3, :3].T + BOARD.base_T_board[:3, 3]
+    return Belt(parameters, BoardSolids(BOARD), base_nodes)
+
+
+def test_seated_belt_tension_is_the_stiffness_times_the_stretch_and_stays_seated():
+    truth = nominal_truth(BOARD)
+    parameters = BeltParameters(truth.rest_length, truth.axial_stiffness, truth.damping,
+                                truth.friction)
+    belt = seated_belt(parameters)
+    for _ in range(500):  # 1 s
+        belt.step(0.002)
+    predicted = truth.axial_stiffness * (BOARD.seated_path_length() / truth.rest_length - 1.0)
+    # The 80-node polygon is 0.33 mm shorter than the pitch circles' path: 11 % less.
+    assert belt.tension() == pytest.approx(predicted, rel=0.15)
+    assert belt.tension() == pytest.approx(parameters.loop_stiffness * belt.elongation(),
+                                           rel=0.02)
+    assert np.std(belt.edge_force) < 0.25 * belt.tension()  # shared round the loop
+    assert belt.max_speed() < 0.1  # node jitter of the 6-substep solve stays small
+    assert seating(belt.board_positions(), BOARD)['seated']
+
+
+def test_stiffer_belt_pulls_harder_in_proportion():
+    tensions = []
+    for stiffness in (480.0, 720.0):
+        belt = seated_belt(BeltParameters(0.4, stiffness, 5000.0, 0.6))
+        for _ in range(250):
+            belt.step(0.002)
+        tensions.append(belt.tension())
+    assert tensions[1] / tensions[0] == pytest.approx(1.5, rel=0.05)
+
+
+@pytest.fixture(scope='module')
+def pull_rows():
+    world = SimWorld()
+    schedule = PullSchedule(rates=(0.002, 0.008, 0.032), amplitude=0.003, hold=0.2)
+    rows = run(world, Kinematics(), schedule)
+    yield rows, world.truth, schedule
+    world.close()
+
+
+def test_pull_test_csv_is_in_tension_at_several_rates(pull_rows, tmp_path):
+    rows, truth, _ = pull_rows
+    path = tmp_path / 'pull.csv'
+    write_csv(path, rows)
+    with open(path) as stream:
+        reader = csv.reader(stream)
+        assert tuple(next(reader)) == CSV_HEADER
+        data = np.array([[float(value) for value in row] for row in reader])
+    assert data.shape == rows.shape and np.allclose(data, rows, rtol=1e-8)
+    time_s, elongation, rate, tension = data.T
+    assert np.all(np.diff(time_s) > 0.0)
+    assert np.mean(elongation > 0.0) > 0.95 and np.all(tension >= 0.0)
+    assert tension.max() > 5.0
+    # Three pull speeds: the elongation rate's plateaus are about 4x apart.
+    speeds = np.abs(rate[np.abs(rate) > 5e-4])
+    levels = [np.median(speeds[(speeds > low) & (speeds < high)])
+              for low, high in ((5e-4, 0.008), (0.008, 0.03), (0.03, 0.2))]
+    assert levels[1] / levels[0] == pytest.approx(4.0, rel=0.3)
+    assert levels[2] / levels[1] == pytest.approx(4.0, rel=0.3)
+    # The slope of tension over elongation is the true loop stiffness.
+    slope = np.polyfit(elongation, tension, 1)[0]
+    assert slope == pytest.approx(truth.axial_stiffness / truth.rest_length, rel=0.05)
+
+
+def test_tension_rises_monotonically_with_elongation_when_pulled_slowly(pull_rows):
+    rows, _, schedule = pull_rows
+    hold = round(schedule.hold / 0.002)
+    ramp = round(schedule.amplitude / schedule.rates[0] / 0.002)
+    up = rows[hold:hold + ramp]  # the slowest pull, outward
+    elongation, tension = up[:, 1], up[:, 3]
+    edges = np.linspace(elongation.min(), elongation.max(), 11)
+    means = [tension[(elongation >= low) & (elongation <= high)].mean()
+             for low, high in zip(edges[:-1], edges[1:])]
+    assert np.all(np.diff(means) > 0.0)
+    assert means[-1] - means[0] > 3.0
+
+
+def test_belt_stays_intact_through_repeated_stretching_and_release(pull_rows):
+    world = SimWorld()
+    schedule = PullSchedule(rates=(0.004, 0.016, 0.064, 0.016), amplitude=0.006, hold=0.1)
+    run(world, Kinematics(), schedule)
+    assert world.time > 3.0
+    assert world.max_edge_stretch < 1e-3   # no gap between nodes beyond 1 mm
+    assert world.max_belt_speed < 1.0      # and nothing flies off
+    world.close()
+
+
+def test_pull_test_bag_reads_back_with_the_mcap_library(pull_rows, tmp_path):
+    rows, _, _ = pull_rows
+    assert write_bag(tmp_path / 'bag', rows) == len(rows)
+    mcap_files = list((tmp_path / 'bag').glob('*.mcap'))
+    assert len(mcap_files) == 1 and (tmp_path / 'bag' / 'metadata.yaml').is_file()
+    decoded = []
+    with open(mcap_files[0], 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, message, ros in reader.iter_decoded_messages():
+            assert channel.topic == '/sim/belt_state'
+            decoded.append((message.log_time * 1e-9, ros.vector.x, ros.vector.y, ros.vector.z))
+    assert np.allclose(np.array(decoded), rows, atol=1e-9)
