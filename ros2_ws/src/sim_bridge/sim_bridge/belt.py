@@ -251,7 +251,7 @@ class Belt:
         self._velocities = np.zeros_like(self._positions)
         self.edge_force = np.zeros(count)  # N, per edge after the last step (< 0: pushed)
         self.stuck = np.zeros(count, dtype=bool)
-        self._loop_rate = np.zeros(1)      # m/s, the loop's elongation rate (damping)
+        self.elongation_rate = 0.0         # m/s over the last step
         self.held: int | None = None
         self._held_position = np.zeros(3)  # board frame
         self.gripper_force = np.zeros(3)   # N, the belt's pull on the gripper (base frame)
@@ -325,12 +325,20 @@ class Belt:
         else:
             end_hold = start_hold
         held = -1 if self.held is None else self.held
+        elongation_before = self.elongation()
         belt_kernels.step(
-            self._positions, self._velocities, self.edge_force, self.stuck, self._loop_rate,
-            held, start_hold,
+            self._positions, self._velocities, self.edge_force, self.stuck, held, start_hold,
             end_hold, dt, parameters.substeps, self.rest_edge, self.edge_stiffness,
-            parameters.damping, parameters.rest_length, self._inverse_mass, self._gravity,
-            parameters.friction, parameters.drag, self.radius, self._cylinders, self._plate)
+            self._inverse_mass, self._gravity, parameters.friction, parameters.drag,
+            self.radius, self._cylinders, self._plate)
+        # The loop's damping lambda d d_dot, shared by every edge: it adds to the tension the
+        # belt pulls with (on the gripper, in the reported tension), while the nodes' motion
+        # is damped by backward Euler itself. (Integrated into that motion explicitly it
+        # goes unstable for a few light free nodes; per edge, implicitly, it turns node
+        # jitter into uneven tension round a belt that must share it.)
+        elongation = self.elongation()
+        self.elongation_rate = (elongation - elongation_before) / dt
+        self.edge_force += parameters.damping * max(elongation, 0.0) * self.elongation_rate
         self._held_position = end_hold
         self._update_gripper_force()
 

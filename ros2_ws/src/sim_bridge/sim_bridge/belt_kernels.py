@@ -144,12 +144,11 @@ def _thomas(lower, diagonal, upper, rhs):
 
 
 @njit(cache=True, nogil=True)
-def step(positions, velocities, edge_force, stuck, loop_rate, held, hold_start, hold_end, dt,
-         substeps, rest_edge, edge_stiffness, loop_damping_coefficient, rest_length,
-         inverse_mass, gravity, friction, drag, radius, cylinders, plate):
+def step(positions, velocities, edge_force, stuck, held, hold_start, hold_end, dt,
+         substeps, rest_edge, edge_stiffness, inverse_mass, gravity, friction, drag, radius,
+         cylinders, plate):
     """Advance by dt in `substeps` substeps, the held node moving from hold_start to
-    hold_end linearly (held < 0: nothing held). loop_rate[0] carries the loop's elongation
-    rate from substep to substep."""
+    hold_end linearly (held < 0: nothing held)."""
     n = positions.shape[0]
     solids = cylinders.shape[0] + 1
     distance = np.empty(solids)
@@ -165,16 +164,14 @@ def step(positions, velocities, edge_force, stuck, loop_rate, held, hold_start, 
         for axis in range(3):
             hold[axis] = hold_start[axis] + (hold_end[axis] - hold_start[axis]) * index / substeps
         substep(positions, velocities, edge_force, stuck, held, hold, dt / substeps,
-                rest_edge, edge_stiffness, loop_damping_coefficient, rest_length,
-                inverse_mass, gravity, friction, drag, radius, cylinders, plate, basis,
-                contacts, distance, normal, loop_rate)
+                rest_edge, edge_stiffness, inverse_mass, gravity, friction, drag, radius,
+                cylinders, plate, basis, contacts, distance, normal)
 
 
 @njit(cache=True)
 def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
-            rest_edge, edge_stiffness, loop_damping_coefficient, rest_length,
-            inverse_mass, gravity, friction, drag, radius, cylinders, plate, basis,
-            contacts, distance, normal, loop_rate):
+            rest_edge, edge_stiffness, inverse_mass, gravity, friction, drag, radius,
+            cylinders, plate, basis, contacts, distance, normal):
     """Advance the belt by one substep of dt (backward Euler, one Newton step).
 
     Predict from inertia, gravity and friction; solve every edge constraint at once with
@@ -187,15 +184,6 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
     n = positions.shape[0]
     solids = cylinders.shape[0] + 1
     start = positions.copy()
-
-    length_before = 0.0
-    for e in range(n):
-        length_before += _distance(start, (e + 1) % n, start, e)
-    # The loop's damping lambda d d_dot, shared by every edge (axial waves even it out far
-    # faster than the task moves); explicit from the last substep's rate, which is stable
-    # for the loop mode's damping at these substeps.
-    damping_force = (loop_damping_coefficient * max(length_before - rest_length, 0.0)
-                     * loop_rate[0])
 
     # Friction from the previous edge forces: stick, or slow the slip.
     decay = math.exp(-drag * dt)
@@ -263,10 +251,9 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
                 for b in range(3):
                     weights[i, a, b] -= inverse_mass * basis[i, k, a] * basis[i, k, b]
 
-    # One Newton step of all edges: (J W J^T + compliance) lambda = -(C + damping / k_e),
-    # i.e. backward Euler on T_e = k_e C_e + damping.
+    # One Newton step of all edges: (J W J^T + compliance) lambda = -C, i.e. backward
+    # Euler on T_e = k_e C_e.
     compliance = 1.0 / (dt * dt * edge_stiffness)
-    offset = damping_force / edge_stiffness
     directions = np.empty((n, 3))
     residual = np.empty(n)
     for e in range(n):
@@ -274,7 +261,7 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
         length = _distance(positions, f, positions, e)
         for axis in range(3):
             directions[e, axis] = (positions[f, axis] - positions[e, axis]) / max(length, 1e-12)
-        residual[e] = -(length - rest_edge + offset)
+        residual[e] = -(length - rest_edge)
     w_end = np.zeros((n, 3))     # W of node e+1 times direction e
     w_start = np.zeros((n, 3))   # W of node e times direction e
     diagonal = np.empty(n)
@@ -345,14 +332,7 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
                     for axis in range(3):
                         velocities[i, axis] -= outward * basis[i, k, axis]
 
-    # The force law on the new geometry: k_e C_e plus the loop's lambda d d_dot, which axial
-    # waves share out along the belt far faster than the task moves.
-    length_after = 0.0
-    for e in range(n):
-        length_after += _distance(positions, (e + 1) % n, positions, e)
-    elongation = length_after - rest_length
-    loop_rate[0] = (length_after - length_before) / dt
-    damping = loop_damping_coefficient * max(elongation, 0.0) * loop_rate[0]
+    # The elastic force of each edge on the new geometry.
     for e in range(n):
         stretch = _distance(positions, (e + 1) % n, positions, e) - rest_edge
-        edge_force[e] = edge_stiffness * stretch + damping
+        edge_force[e] = edge_stiffness * stretch

@@ -135,7 +135,6 @@ class SimWorld:
         self.peak_tension = 0.0
         self.max_edge_stretch = 0.0
         self.max_belt_speed = 0.0
-        self._previous_elongation = self.belt.elongation() if self.belt else 0.0
         self.elongation_rate = 0.0
 
     def set_arm(self, q: np.ndarray) -> None:
@@ -244,9 +243,7 @@ class SimWorld:
 
     def _record_belt(self) -> None:
         belt = self.belt
-        elongation = belt.elongation()
-        self.elongation_rate = (elongation - self._previous_elongation) / self.timestep
-        self._previous_elongation = elongation
+        self.elongation_rate = belt.elongation_rate
         self.peak_tension = max(self.peak_tension, belt.tension())
         self.max_edge_stretch = max(self.max_edge_stretch, belt.max_edge_stretch())
         self.max_belt_speed = max(self.max_belt_speed, belt.max_speed())
