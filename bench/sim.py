@@ -1,0 +1,116 @@
+"""Benchmark the simulated cell in fast mode: arm + belt against the arm alone, same run.
+
+    source scripts/env.sh && python bench/sim.py --json out/bench_sim.json [--seconds 60]
+
+The arm stretches and releases the belt for `--seconds` of simulated time (the pull test's
+motion, repeated at four speeds), stepping the world module as fast as it goes at the
+default 500 Hz. The in-run baseline is the same command sequence on the arm without the
+belt. Reports the real-time factor of both, the belt's widest gap between nodes (its
+largest edge stretch) and fastest node over the run, and whether two runs of the same
+seed give bitwise identical joint and belt trajectories.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from belt_description.kinematics import Kinematics
+from sim_bridge.pull_test import PullSchedule, run
+from sim_bridge.truth import sample_truth
+from sim_bridge.world import SimWorld
+
+SCHEDULE = PullSchedule(rates=(0.004, 0.016, 0.064, 0.016), amplitude=0.006, hold=0.2)
+
+
+def timed_run(with_belt: bool, seconds: float, seed: int) -> dict:
+    world = SimWorld(with_belt=with_belt)
+    world.truth = sample_truth(world.nominal_board, seed)
+    kinematics = Kinematics()
+    simulated, steps, max_gap, max_speed = 0.0, 0, 0.0, 0.0
+    began = time.perf_counter()
+    while simulated < seconds:
+        if with_belt:
+            run(world, kinematics, SCHEDULE)
+            max_gap = max(max_gap, world.max_edge_stretch)
+            max_speed = max(max_speed, world.max_belt_speed)
+        else:
+            # The same joint motion without the belt: replay the pull's joint targets.
+            world.reset(world.truth)
+            for q in _pull_joint_targets(world, kinematics):
+                world.command(q)
+                world.step()
+        simulated += world.time
+        steps += world.steps
+    elapsed = time.perf_counter() - began
+    world.close()
+    return {'simulated_s': simulated, 'wall_s': elapsed, 'steps': steps,
+            'real_time_factor': simulated / elapsed, 'max_gap_m': max_gap,
+            'max_belt_speed_mps': max_speed}
+
+
+_TARGETS: list[np.ndarray] = []
+
+
+def _pull_joint_targets(world: SimWorld, kinematics: Kinematics) -> list[np.ndarray]:
+    """The joint targets the belt run commands, recorded once from a belt world."""
+    if not _TARGETS:
+        recorder = SimWorld()
+        recorder.truth = world.truth
+        commanded = []
+        original = recorder.command
+
+        def record(q):
+            commanded.append(np.array(q))
+            original(q)
+
+        recorder.command = record
+        run(recorder, kinematics, SCHEDULE)
+        recorder.close()
+        _TARGETS.extend(commanded)
+    return _TARGETS
+
+
+def deterministic(seed: int) -> bool:
+    trajectories = []
+    for _ in range(2):
+        world = SimWorld()
+        world.truth = sample_truth(world.nominal_board, seed)
+        run(world, Kinematics(), PullSchedule(rates=(0.016,), amplitude=0.004, hold=0.1))
+        trajectories.append((world.joints().position, world.belt.positions.copy(),
+                             world.belt.edge_force.copy()))
+        world.close()
+    return all(np.array_equal(a, b) for a, b in zip(*trajectories))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--json', type=Path, required=True)
+    parser.add_argument('--seconds', type=float, default=60.0)
+    parser.add_argument('--seed', type=int, default=1)
+    args = parser.parse_args()
+    baseline = timed_run(False, args.seconds, args.seed)
+    belt = timed_run(True, args.seconds, args.seed)
+    result = {
+        'real_time_factor': belt['real_time_factor'],
+        'rtf_without_belt': baseline['real_time_factor'],
+        'belt_max_gap_mm': belt['max_gap_m'] * 1e3,
+        'deterministic': deterministic(args.seed),
+        'belt_cost_ratio': baseline['real_time_factor'] / belt['real_time_factor'],
+        'max_belt_speed_mps': belt['max_belt_speed_mps'],
+        'simulated_s': belt['simulated_s'],
+        'wall_s': belt['wall_s'],
+        'physics_rate_hz': 500,
+    }
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
