@@ -96,7 +96,10 @@ def run(output_dir: Path, timeout: float) -> dict:
     output_dir.mkdir(parents=True, exist_ok=True)
     (output_dir / 'logs').mkdir(exist_ok=True)
     bags = output_dir / 'bags'
-    nodes = [NodeProcess('sim_bridge', 'sim'),
+    # The belt stays out of this tracking demo (its path is no belt task, and the belt's
+    # ~0.4 ms per step costs the real-time graph its 500 Hz on a loaded 2-core machine);
+    # the experiment runner will switch it on.
+    nodes = [NodeProcess('sim_bridge', 'sim', {'with_belt': False}),
              NodeProcess('hybrid_controller', 'hybrid_controller'),
              NodeProcess('belt_planner', 'planner'),
              NodeProcess('demo_recorder', 'recorder', {'output_dir': str(bags)})]

@@ -35,7 +35,7 @@ from sim_bridge.evaluation import seating
 from sim_bridge.truth import Truth, nominal_truth, true_board
 
 GRAVITY = -9.81         # m/s^2
-POSITION_GAIN = 100.0   # 1/s
+POSITION_GAIN = 150.0   # 1/s (with the velocity loop: damping ratio 0.8)
 VELOCITY_GAIN = 400.0   # 1/s, well inside the 500 Hz step's stability (gain x dt < 1)
 SENSOR_JOINT = 'tool0-gripper_link'
 GRASP_REACH = 0.01      # m: the gripper can close on belt within this of its point
@@ -132,6 +132,7 @@ class SimWorld:
         self.set_arm(self.robot_config.home if q is None else q)
         self.belt = self._make_belt(belt_shape, board_p_grasp) if self.with_belt else None
         self.steps = 0
+        self._command_step = 0
         self.peak_tension = 0.0
         self.max_edge_stretch = 0.0
         self.max_belt_speed = 0.0
@@ -143,6 +144,8 @@ class SimWorld:
             self.client.resetJointState(self.robot_id, index, float(position), 0.0)
         self._q_target = np.asarray(q, dtype=float).copy()
         self._q_target_rate = np.zeros(len(self.joint_indices))
+        self._feed_forward_steps = 0
+        self._command_step = getattr(self, 'steps', 0)
 
     def _make_belt(self, shape: str, board_p_grasp: np.ndarray | None) -> Belt:
         truth, board = self.truth, self.board
@@ -192,11 +195,19 @@ class SimWorld:
         return self.steps * self.timestep
 
     def command(self, q_target: np.ndarray) -> None:
-        """Set the joint servo targets (rad, driver order); its rate feeds forward."""
+        """Set the joint servo targets (rad, driver order).
+
+        The targets' rate since the previous command feeds forward for as many steps as
+        that command interval lasted (commands from a wall-clock controller arrive every
+        step or two, not exactly once per step); then the servo holds.
+        """
         q_target = np.asarray(q_target, dtype=float)
         limits = self.robot_config.urdf_limits.velocity
-        self._q_target_rate = np.clip((q_target - self._q_target) / self.timestep,
+        interval = max(1, self.steps - self._command_step)
+        self._q_target_rate = np.clip((q_target - self._q_target) / (interval * self.timestep),
                                       -limits, limits)
+        self._feed_forward_steps = interval
+        self._command_step = self.steps
         self._q_target = q_target.copy()
 
     def set_external_wrench(self, base_force: np.ndarray, base_torque: np.ndarray) -> None:
@@ -239,7 +250,9 @@ class SimWorld:
         self._apply_servo()
         client.stepSimulation()
         self.steps += 1
-        self._q_target_rate = np.zeros(len(self.joint_indices))  # fed forward once
+        self._feed_forward_steps -= 1
+        if self._feed_forward_steps <= 0:
+            self._q_target_rate = np.zeros(len(self.joint_indices))
 
     def _record_belt(self) -> None:
         belt = self.belt
