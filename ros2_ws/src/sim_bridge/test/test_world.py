@@ -1,4 +1,5 @@
-"""The PyBullet world: same geometry as the planner's Pinocchio/coal model; servo behaviour."""
+"""The PyBullet world: geometry as the planner's, servos, wrist sensor, truth, determinism,
+evaluation."""
 
 import numpy as np
 import pinocchio as pin
@@ -6,6 +7,8 @@ import pytest
 
 from belt_description.collision import build_collision_model
 from belt_description.kinematics import Kinematics
+from belt_description.task_board import load_task_board
+from sim_bridge.truth import Randomisation, nominal_truth, sample_truth, true_board
 from sim_bridge.world import SimWorld
 
 
@@ -80,9 +83,6 @@ def test_rejects_a_timestep_outside_the_supported_range():
 
 # --- wrist sensor, operator wrench, truth, determinism, evaluation (belt world) ---------
 
-from scipy.spatial.transform import Rotation  # noqa: E402
-
-from sim_bridge.truth import Randomisation, nominal_truth, sample_truth, true_board  # noqa: E402
 
 GRIPPER_MASS = 0.5  # kg, urdf gripper_link
 
@@ -131,7 +131,7 @@ def test_a_push_deflects_the_stiff_arm_measurably_and_reads_on_the_sensor(world)
 
 
 def test_truth_is_drawn_deterministically_within_its_spreads():
-    board = load_board()
+    board = load_task_board()
     spreads = Randomisation()
     first, again, other = (sample_truth(board, seed, spreads) for seed in (5, 5, 6))
     assert first.to_dict() == again.to_dict() and first.to_dict() != other.to_dict()
@@ -145,11 +145,6 @@ def test_truth_is_drawn_deterministically_within_its_spreads():
         assert np.array_equal(moved.pulleys[board.looped_on].board_p_center,
                               board.pulleys[board.looped_on].board_p_center)
     assert nominal_truth(board).seed is None
-
-
-def load_board():
-    from belt_description.task_board import load_task_board
-    return load_task_board()
 
 
 @pytest.fixture(scope='module')
