@@ -18,7 +18,7 @@ from test_policy_service import call, trained_policy
 def test_the_controller_follows_a_path_generated_by_the_policy(ros_node, tmp_path):
     checkpoint = tmp_path / 'policy.safetensors'
     board, kinematics, home = trained_policy(checkpoint)
-    nodes = [NodeProcess('sim_bridge', 'sim', log_path=tmp_path / 'sim.log'),
+    nodes = [NodeProcess('sim_bridge', 'sim', {'with_belt': False}, log_path=tmp_path / 'sim.log'),
              NodeProcess('hybrid_controller', 'hybrid_controller',
                          {'topics.reference': '/policy_server/trajectory',
                           'loop.require_wrench': False},

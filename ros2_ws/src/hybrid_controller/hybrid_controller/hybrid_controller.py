@@ -26,6 +26,7 @@ from __future__ import annotations
 import re
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,6 +54,7 @@ from hybrid_controller.safety import SafetyMonitor, vector_problem
 
 COMMAND_TOPIC = '/forward_position_controller/commands'
 WINDOW = 30000  # cycles the loop figures on /diagnostics cover
+TARE_SAMPLES = 250  # 0.5 s of wrench readings at 500 Hz
 
 
 @dataclass
@@ -116,6 +118,9 @@ class HybridControllerNode(Node):
         self._lock = threading.Lock()
         self._new_state = threading.Condition(self._lock)
         self._inputs = Inputs()
+        # The sensor's noise (about 2 N here, 5 N on a UR10e) would put a single sample's
+        # error into the bias: the tare averages the last TARE_SAMPLES readings.
+        self._recent_wrenches: deque[np.ndarray] = deque(maxlen=TARE_SAMPLES)
         self.create_subscription(JointState, '/joint_states', self._on_joint_state,
                                  STATE_SUBSCRIBER_QOS)
         self.create_subscription(WrenchStamped, self.config.wrench_topic, self._on_wrench,
@@ -181,6 +186,7 @@ class HybridControllerNode(Node):
             self._inputs.wrench_problem = problem
             if problem is None:
                 self._inputs.wrench, self._inputs.wrench_time = wrench, stamp
+                self._recent_wrenches.append(wrench)
 
     def _set_reference(self, reference: ToolReference, source: str) -> None:
         with self._lock:
@@ -287,7 +293,9 @@ class HybridControllerNode(Node):
             self.get_logger().error(f'not following: {problem}')
             return
         if self.config.tare_on_start and inputs.wrench is not None:
-            self.law.tare(inputs.wrench, inputs.q)
+            with self._lock:
+                mean_wrench = np.mean(self._recent_wrenches, axis=0)
+            self.law.tare(mean_wrench, inputs.q)
         self._following, self._followed_serial = reference, inputs.reference_serial
         self._reference_time, self._latched_fault, self._held_by_user = 0.0, None, False
         self._previous_reference = None
