@@ -19,10 +19,11 @@ admittance:                      # M x_dd + D x_d + K x = F_ext on the position 
   damping: [300.0, 300.0, 300.0]  # N s/m
   stiffness: [500.0, 500.0, 500.0]  # N/m; 0 lets a person move the tool freely
   max_offset: 0.10               # m
-force:                           # PI regulation on the force axes
-  kp: [0.002, 0.002, 0.002]      # m/s per N
-  ki: [0.01, 0.01, 0.01]         # m/s per N s
-  integral_limit: 5.0            # N s
+force:                           # PI regulation on the force axes. The arm is about
+  kp: [0.0001, 0.0001, 0.0001]   # 1e5 N/m stiff at the tool, so kp x 1e5 = 10 1/s stays well
+  ki: [0.001, 0.001, 0.001]      # below the servo's and the wrench filter's bandwidth
+                                 # (m/s per N, m/s per N s)
+  integral_limit: 2.0            # N s: ki x 2 N s = 2 mm/s of approach speed at most
 motion:
   position_gain: 250.0           # 1/s
   orientation_gain: 50.0         # 1/s

@@ -5,8 +5,9 @@ split by the selection vector S (1 = position-controlled, 0 = force-controlled).
 - Position axes follow the reference plus a compliant offset x from an admittance
   `M x_dd + D x_d + K x = F_ext`: an external push moves the tool (K = 0 lets a person
   move it freely along the axis; K > 0 pulls it back to the reference).
-- Force axes move the tool at `v = kp (F - F_set) + ki integral(F - F_set)`, so the force
-  the environment exerts on the tool settles at the set-point; the integral is clamped and
+- Force axes ignore the reference's position there (the I - S part): they move the tool
+  from where the axis was at `v = kp (F - F_set) + ki integral(F - F_set)`, so the force the
+  environment exerts on the tool settles at the set-point; the integral is clamped and
   frozen while the speed saturates (anti-windup).
 - Orientation follows the reference.
 The commanded tool pose becomes joint position targets by damped least-squares
@@ -47,9 +48,9 @@ class ControlGains:
     mass: np.ndarray = field(default_factory=lambda: np.full(3, 10.0))       # kg
     damping: np.ndarray = field(default_factory=lambda: np.full(3, 300.0))   # N s/m
     stiffness: np.ndarray = field(default_factory=lambda: np.full(3, 500.0))  # N/m
-    force_kp: np.ndarray = field(default_factory=lambda: np.full(3, 0.002))  # m/s per N
-    force_ki: np.ndarray = field(default_factory=lambda: np.full(3, 0.01))   # m/s per N s
-    force_integral_limit: float = 5.0        # N s
+    force_kp: np.ndarray = field(default_factory=lambda: np.full(3, 0.0001))  # m/s per N
+    force_ki: np.ndarray = field(default_factory=lambda: np.full(3, 0.001))  # m/s per N s
+    force_integral_limit: float = 2.0        # N s
     position_gain: float = 250.0             # 1/s, commanded pose -> tool twist
     orientation_gain: float = 50.0           # 1/s
     max_linear_speed: float = 0.25           # m/s, of the commanded tool point
@@ -134,9 +135,10 @@ class HybridControlLaw:
 
     def reset_interaction(self) -> None:
         """Forget compliant offsets, force integrals and the filter (e.g. after a hold)."""
-        self.offset = np.zeros(3)          # task frame
+        self.offset = np.zeros(3)          # task frame, position axes
         self.offset_velocity = np.zeros(3)
         self.force_integral = np.zeros(3)
+        self.force_axis_position: np.ndarray | None = None  # task frame target of each axis
         self.filtered_wrench: np.ndarray | None = None
 
     def reset(self, q_measured: np.ndarray) -> None:
@@ -202,15 +204,27 @@ class HybridControlLaw:
             ~position_axes & ~saturated,
             np.clip(self.force_integral + error * dt, -gains.force_integral_limit,
                     gains.force_integral_limit), self.force_integral)
-        velocity = np.where(position_axes, admittance_velocity, force_velocity)
-        unclamped = self.offset + velocity * dt
-        self.offset = np.clip(unclamped, -gains.max_compliant_offset, gains.max_compliant_offset)
+        # Position axes: the reference plus the admittance's offset (bounded).
+        unclamped = self.offset + admittance_velocity * dt
+        self.offset = np.where(position_axes, np.clip(unclamped, -gains.max_compliant_offset,
+                                                      gains.max_compliant_offset), 0.0)
         # At the offset limit the admittance stops there rather than pushing on.
-        self.offset_velocity = np.where(self.offset == unclamped, velocity, 0.0)
-
-        target = reference.position + base_R_task @ self.offset
+        self.offset_velocity = np.where(position_axes & (self.offset == unclamped),
+                                        admittance_velocity, 0.0)
+        reference_task = base_R_task.T @ reference.position
+        # Force axes ignore the reference (I - S): they move only as the force loop says,
+        # from wherever the axis was when it became force-controlled.
+        if self.force_axis_position is None:
+            self.force_axis_position = base_R_task.T @ self.kinematics.frame_pose(
+                self.q_command, self.frame)[:3, 3]
+        target_task = np.where(position_axes, reference_task + self.offset,
+                               self.force_axis_position + force_velocity * dt)
+        self.force_axis_position = target_task.copy()
+        target = base_R_task @ target_task
         command_pose = self.kinematics.frame_pose(self.q_command, self.frame)
-        feedforward = np.zeros(3) if reference.velocity is None else reference.velocity
+        feedforward = (np.zeros(3) if reference.velocity is None
+                       else base_R_task @ np.where(position_axes,
+                                                   base_R_task.T @ reference.velocity, 0.0))
         linear = feedforward + gains.position_gain * (target - command_pose[:3, 3])
         angular = gains.orientation_gain * pin.log3(reference.rotation @ command_pose[:3, :3].T)
         speed = float(np.linalg.norm(linear))

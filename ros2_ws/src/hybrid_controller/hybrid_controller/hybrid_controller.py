@@ -267,13 +267,17 @@ class HybridControllerNode(Node):
     # --- the loop -----------------------------------------------------------------------
 
     def _handle_requests(self, inputs: Inputs, requests: list[str]) -> None:
+        deferred = []
         for what in requests:
             if what == 'reconfigure':
                 self.law.set_gains(self.config.gains)
                 self.law.payload = self.config.payload
                 self.monitor = SafetyMonitor(self.config.safety, len(self.joint_names))
-            elif what == 'start' and inputs.reference is not None and inputs.q is not None:
-                self._start(inputs)
+            elif what == 'start':
+                if inputs.reference is not None and inputs.q is not None:
+                    self._start(inputs)
+                else:
+                    deferred.append(what)  # a reference before the first joint state
             elif what == 'stop':
                 self._following, self._state = None, 'stopped: holding position'
             elif what == 'hold':
@@ -281,6 +285,9 @@ class HybridControllerNode(Node):
             elif what == 'resume':
                 self._held_by_user, self._latched_fault = False, None
                 self.law.reset_filter()  # readings from before the hold are stale
+        if deferred:
+            with self._lock:
+                self._requests[:0] = deferred
 
     def _start(self, inputs: Inputs) -> None:
         reference = inputs.reference

@@ -78,7 +78,8 @@ def test_zero_stiffness_lets_a_push_move_the_tool_freely(kinematics):
 
 
 def test_a_force_axis_in_contact_settles_at_its_setpoint(kinematics):
-    law = make_law(kinematics, selection=np.array([1.0, 1.0, 0.0]))
+    law = make_law(kinematics, selection=np.array([1.0, 1.0, 0.0]),
+                   force_kp=np.full(3, 0.002), force_ki=np.full(3, 0.01))
     home = kinematics.frame_pose(kinematics.config.home)
     wall = home[2, 3] - 0.002  # a surface 2 mm below the tool, 5 N/mm stiff, pushing up
 

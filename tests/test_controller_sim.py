@@ -1,0 +1,244 @@
+"""The hybrid controller on the simulated UR10e, through the real graph (separate processes).
+
+Tracking, admittance to a push, force regulation in contact with the board, and the
+simulated operator's correction. The belt is off in these runs: they test the controller,
+and the belt's pull would be one more external force (its own tests are in test_sim_node).
+"""
+
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from belt_description.kinematics import IkOptions, Kinematics
+from belt_description.messages import joint_path_to_message, time_to_nanoseconds
+from belt_description.process_graph import NodeProcess
+from belt_description.ros_helpers import (LATCHED_QOS, STATE_PUBLISHER_QOS,
+                                          STATE_SUBSCRIBER_QOS)
+from belt_description.task_board import load_task_board
+from belt_planner.offline_planner import OfflinePlanner
+from belt_planner.planner_config import load_planner_config
+from sim_bridge.demo import distance_to_polyline
+
+REFERENCE_TOPIC = '/controller_test/reference'
+GRIPPER_MASS = 0.5  # kg below the wrist sensor (URDF gripper_link)
+
+
+class Robot:
+    """What the test sees of the simulated robot: joint states and the wrist wrench."""
+
+    def __init__(self, node):
+        self.node = node
+        self.kinematics = Kinematics()
+        self.names = list(self.kinematics.config.joint_names)
+        self.states: list[tuple[float, np.ndarray]] = []
+        self.wrenches: list[tuple[float, np.ndarray]] = []
+        node.create_subscription(JointState, '/joint_states', self._on_state,
+                                 STATE_SUBSCRIBER_QOS)
+        node.create_subscription(WrenchStamped, '/force_torque_sensor_broadcaster/wrench',
+                                 self._on_wrench, STATE_SUBSCRIBER_QOS)
+        self.reference = node.create_publisher(JointTrajectory, REFERENCE_TOPIC, LATCHED_QOS)
+
+    def _on_state(self, message):
+        order = [list(message.name).index(name) for name in self.names]
+        self.states.append((time.monotonic(), np.array(message.position)[order]))
+
+    def _on_wrench(self, message):
+        f = message.wrench.force
+        self.wrenches.append((time.monotonic(), np.array([f.x, f.y, f.z])))
+
+    def spin(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.01)
+
+    def wait_for_state(self, timeout=30.0):
+        deadline = time.monotonic() + timeout
+        while not self.states and time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.1)
+        assert self.states, 'the simulator never published /joint_states'
+
+    def tool_positions(self, since=-np.inf):
+        return np.array([self.kinematics.frame_pose(q)[:3, 3] for t, q in self.states
+                         if t >= since])
+
+    def hold_at(self, q, seconds=60.0):
+        self.reference.publish(joint_path_message([0.0, seconds], [q, q], self.names))
+
+
+def joint_path_message(times, positions, names):
+    message = JointTrajectory(joint_names=names)
+    for t, q in zip(times, positions):
+        message.points.append(JointTrajectoryPoint(
+            positions=[float(v) for v in q],
+            time_from_start=Duration(sec=int(t), nanosec=int(round(t % 1 * 1e9)))))
+    return message
+
+
+@pytest.fixture
+def graph(request, ros_node, tmp_path):
+    """Start the sim and the controller (extra parameters from the test's marker)."""
+    marker = request.node.get_closest_marker('graph')
+    sim_parameters, controller_parameters, extra = (marker.args if marker else ({}, {}, []))
+    nodes = [NodeProcess('sim_bridge', 'sim', {'with_belt': False, **sim_parameters},
+                         log_path=tmp_path / 'sim.log'),
+             NodeProcess('hybrid_controller', 'hybrid_controller',
+                         {'topics.reference': REFERENCE_TOPIC, **controller_parameters},
+                         log_path=tmp_path / 'controller.log')]
+    nodes += [NodeProcess(*spec, log_path=tmp_path / f'{spec[1]}.log') for spec in extra]
+    for node in nodes:
+        node.start()
+    robot = Robot(ros_node)
+    robot.wait_for_state()
+    yield robot, tmp_path
+    codes = [node.stop() for node in nodes]
+    assert codes == [0] * len(nodes), [(n.executable, c) for n, c in zip(nodes, codes)]
+
+
+def test_the_tool_tracks_a_planned_path_with_no_push(graph):
+    robot, logs = graph
+    planner = OfflinePlanner(load_planner_config())
+    plan = planner.plan(planner.kinematics.config.home)
+    assert plan.success
+    robot.spin(1.0)
+    started = time.monotonic()
+    robot.reference.publish(joint_path_to_message(plan.path, tuple(robot.names)))
+    # Load-induced holds (stale inputs) pause the reference, so allow for some.
+    robot.spin(plan.path.duration + 5.0)
+    measured = robot.tool_positions(since=started)
+    planned = plan.gripper_poses[:, :3, 3]
+    deviation = distance_to_polyline(measured, planned)
+    assert np.linalg.norm(measured[-1] - planned[-1]) < 2e-3, (logs / 'controller.log').read_text()
+    assert np.sqrt(np.mean(deviation ** 2)) < 2e-3
+    assert np.linalg.norm(measured[0] - planned[-1]) > 0.1  # it did travel the path
+
+
+@pytest.mark.graph({}, {'admittance.stiffness': [500.0, 1000.0, 2000.0]}, [])
+def test_a_10_N_push_moves_the_tool_by_the_admittance_prediction(graph, ros_node):
+    robot, logs = graph
+    home = robot.kinematics.config.home
+    push = ros_node.create_publisher(WrenchStamped, '/human/wrench', STATE_PUBLISHER_QOS)
+    robot.hold_at(home)
+    deadline = time.monotonic() + 10.0
+    while push.get_subscription_count() == 0 and time.monotonic() < deadline:
+        robot.spin(0.1)
+    assert push.get_subscription_count() > 0, 'the sim never subscribed to /human/wrench'
+    robot.spin(2.0)
+    before = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
+    for axis, stiffness in ((0, 500.0), (1, 1000.0)):
+        message = WrenchStamped()
+        message.header.frame_id = 'base_link'
+        force = np.zeros(3)
+        force[axis] = 10.0
+        message.wrench.force.x, message.wrench.force.y, message.wrench.force.z = force
+        deadline = time.monotonic() + 4.0
+        while time.monotonic() < deadline:
+            message.header.stamp = ros_node.get_clock().now().to_msg()
+            push.publish(message)
+            robot.spin(0.01)
+        pushed = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
+        moved = pushed - before
+        assert moved[axis] == pytest.approx(10.0 / stiffness, rel=0.10), \
+            (axis, moved, (logs / 'controller.log').read_text()[-2000:])
+        robot.spin(3.0)  # let go: the tool springs back
+        before_next = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
+        assert np.linalg.norm(before_next - before) < 1.5e-3
+
+
+def set_parameters(node, parameters):
+    request = SetParameters.Request()
+    for name, values in parameters.items():
+        kind = (ParameterType.PARAMETER_INTEGER_ARRAY if isinstance(values[0], int)
+                else ParameterType.PARAMETER_DOUBLE_ARRAY)
+        value = ParameterValue(type=kind)
+        if kind == ParameterType.PARAMETER_INTEGER_ARRAY:
+            value.integer_array_value = values
+        else:
+            value.double_array_value = values
+        request.parameters.append(Parameter(name=name, value=value))
+    client = node.create_client(SetParameters, '/hybrid_controller/set_parameters')
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+    return [result.successful for result in future.result().results]
+
+
+def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, ros_node):
+    robot, logs = graph
+    kinematics, board = robot.kinematics, load_task_board()
+    # Over the plate, clear of both pulleys, the gripper body (whose end is 10 mm above the
+    # gripper point) 3 mm above the surface: the force axis takes it the rest of the way.
+    target = kinematics.frame_pose(kinematics.config.home)
+    target[:3, 3] = board.base_T_board[:3, 3] + [0.0, 0.06, -0.007]
+    above = target.copy()
+    above[2, 3] += 0.08  # come down from straight above, clear of the pulleys' flanges
+    q_above = kinematics.solve_ik(above, kinematics.config.home, options=IkOptions(restarts=8)).q
+    q = kinematics.solve_ik(target, q_above).q
+    robot.spin(1.0)
+    start = robot.states[-1][1]
+    robot.reference.publish(joint_path_message([0.0, 3.0, 6.0, 60.0],
+                                               [start, q_above, q, q], robot.names))
+    deadline = time.monotonic() + 30.0  # 6 s of path, plus any load-induced holds
+    while time.monotonic() < deadline:
+        robot.spin(0.2)
+        if np.linalg.norm(robot.tool_positions(since=time.monotonic() - 0.1)[-1]
+                          - target[:3, 3]) < 1e-3:
+            break
+    # There, z becomes a force axis: press on the plate with 8 N.
+    assert set_parameters(ros_node, {'task.selection': [1, 1, 0],
+                                     'task.force_setpoint': [0.0, 0.0, 8.0]}) == [True, True]
+    robot.spin(8.0)
+    since = time.monotonic() - 2.0
+    forces = np.array([f for t, f in robot.wrenches if t >= since])
+    # The sensor reads the gripper's weight too; what the plate pushes up with is the rest.
+    base_R_tool = kinematics.frame_pose(robot.states[-1][1])[:3, :3]
+    up = np.array([(base_R_tool @ f)[2] for f in forces]) + GRIPPER_MASS * 9.81
+    windows = up[: len(up) // 100 * 100].reshape(-1, 100).mean(axis=1)  # 0.2-0.25 s means
+    # Settled: on average at the set-point, and its 0.2 s means within 1 N of it (the sensor
+    # has 2 N of noise; a load-induced stall of this shared machine may add one stray window).
+    assert abs(up.mean() - 8.0) < 0.5, (up.mean(), (logs / 'controller.log').read_text())
+    assert np.mean(np.abs(windows - 8.0) < 1.0) >= 0.85, windows
+    assert np.all(np.abs(windows - 8.0) < 2.0), windows
+    tool = robot.tool_positions(since=since)
+    # It went down onto the plate (Bullet keeps about 1 mm of contact margin).
+    assert tool[:, 2].mean() < board.base_T_board[2, 3] - 0.0085
+
+
+@pytest.mark.graph({'seed': 5, 'target_offset_radius': 0.008}, {},
+                   [('hybrid_controller', 'operator')])
+def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
+    robot, logs = graph
+    corrections, intended = [], []
+    ros_node.create_subscription(
+        Vector3Stamped, '/hybrid_controller/correction',
+        lambda m: corrections.append((time_to_nanoseconds(m.header.stamp),
+                                      [m.vector.x, m.vector.y, m.vector.z])),
+        STATE_SUBSCRIBER_QOS)
+    ros_node.create_subscription(
+        Vector3Stamped, '/operator/intended_correction',
+        lambda m: intended.append((time_to_nanoseconds(m.header.stamp),
+                                   [m.vector.x, m.vector.y, m.vector.z])),
+        STATE_SUBSCRIBER_QOS)
+    planner = OfflinePlanner(load_planner_config())
+    plan = planner.plan(planner.kinematics.config.home)
+    robot.spin(2.0)  # the operator has the truth
+    robot.reference.publish(joint_path_to_message(plan.path, tuple(robot.names)))
+    robot.spin(plan.path.duration + 3.0)
+    assert len(intended) > 100, (logs / 'operator.log').read_text()
+    stamps = np.array([t for t, _ in corrections])
+    measured = np.array([v for _, v in corrections])
+    wanted_at = np.array([t for t, _ in intended])
+    wanted = np.array([v for _, v in intended])
+    # Each intention against the controller's correction at the same moment.
+    nearest = np.clip(np.searchsorted(stamps, wanted_at), 0, len(stamps) - 1)
+    error = np.linalg.norm(measured[nearest] - wanted, axis=1)
+    assert np.linalg.norm(wanted[-1]) > 3e-3  # the truth's offset is worth correcting
+    assert np.sqrt(np.mean(error ** 2)) < 3e-3
+    assert np.linalg.norm(measured[nearest[-1]] - wanted[-1]) < 1.5e-3
