@@ -28,6 +28,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
@@ -39,6 +40,7 @@ from bc_policy.rollout import PathGenerationError, generate
 
 # A /joint_states sample older than this is not the robot's current configuration.
 JOINT_STATE_MAX_AGE = 1.0  # s
+JOINT_STATE_WAIT = 2.0     # s a request without a start waits for the first state
 QUATERNION_NORM_TOLERANCE = 1e-3
 
 
@@ -73,12 +75,15 @@ class PolicyServerNode(Node):
         self._status = (f'policy loaded: {policy_path}' if self.policy
                         else 'no policy loaded (parameter policy_path is empty)')
         self._last_request = 'none yet'
-        self.joint_states = JointStateMonitor(self, self.robot.joint_names)
+        # Its own callback group: a request waits for the first state while it arrives.
+        self.joint_states = JointStateMonitor(self, self.robot.joint_names,
+                                              MutuallyExclusiveCallbackGroup())
         self.path_publisher = self.create_publisher(PathMessage, '~/path', LATCHED_QOS)
         self.trajectory_publisher = self.create_publisher(JointTrajectory, '~/trajectory',
                                                           LATCHED_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_service(GetPlan, '~/generate_path', self._on_generate_path)
+        self.create_service(GetPlan, '~/generate_path', self._on_generate_path,
+                            callback_group=MutuallyExclusiveCallbackGroup())
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(self._status)
 
@@ -86,7 +91,7 @@ class PolicyServerNode(Node):
         """(base_T_start, IK seed) for the request's start."""
         if not start.header.frame_id:
             try:
-                q = self.joint_states.current(JOINT_STATE_MAX_AGE)
+                q = self.joint_states.current(JOINT_STATE_MAX_AGE, wait=JOINT_STATE_WAIT)
             except LookupError as error:
                 raise PathGenerationError(f'no start pose given and {error}') from None
             return self.kinematics.frame_pose(q), q
@@ -146,7 +151,7 @@ class PolicyServerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(PolicyServerNode, args)
+    return run_node(PolicyServerNode, args, threads=2)
 
 
 if __name__ == '__main__':
