@@ -2,8 +2,8 @@
 
     python bench/controller.py --json out/bench/controller.json [--seconds 60]
 
-Starts the simulator (real time, 500 Hz), the recorder (recording the episode) and the
-controller as separate processes, gives the controller a slow reference to follow for the
+Starts the simulator (real time, 500 Hz, belt off), the recorder (recording the episode)
+and the controller as separate processes, gives the controller a slow reference to follow for the
 whole run, and reads the loop figures the controller reports on /diagnostics (last 60 s):
 p99 of |period - 2 ms|, the fraction of cycles that overran their slot, the median compute
 time of a cycle. The baseline, in the same run, is a 500 Hz rclpy executor timer in its own
@@ -53,7 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seconds', type=float, default=60.0)
     args = parser.parse_args(argv)
     scratch = Path(tempfile.mkdtemp(prefix='bench_controller_'))
-    nodes = [NodeProcess('sim_bridge', 'sim', log_path=scratch / 'sim.log'),
+    # The belt stays off: this measures the loop's timing, and the slow back-and-forth
+    # reference is no belt task (with the belt it would stretch it beyond the force limit).
+    nodes = [NodeProcess('sim_bridge', 'sim', {'with_belt': False}, log_path=scratch / 'sim.log'),
              NodeProcess('demo_recorder', 'recorder', {'output_dir': str(scratch / 'bags')},
                          log_path=scratch / 'recorder.log'),
              NodeProcess('hybrid_controller', 'hybrid_controller',
