@@ -242,3 +242,44 @@ def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
     assert np.linalg.norm(wanted[-1]) > 3e-3  # the truth's offset is worth correcting
     assert np.sqrt(np.mean(error ** 2)) < 3e-3
     assert np.linalg.norm(measured[nearest[-1]] - wanted[-1]) < 1.5e-3
+
+
+def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp_path):
+    """Sim `time_mode: fast` and the controller on `use_sim_time`: one command per state."""
+    planner = OfflinePlanner(load_planner_config())
+    plan = planner.plan(planner.kinematics.config.home)
+    nodes = [NodeProcess('sim_bridge', 'sim', {'with_belt': False, 'time_mode': 'fast',
+                                               'lockstep_timeout': 1.0},
+                         log_path=tmp_path / 'sim.log'),
+             NodeProcess('hybrid_controller', 'hybrid_controller',
+                         {'topics.reference': REFERENCE_TOPIC, 'use_sim_time': True},
+                         log_path=tmp_path / 'controller.log')]
+    for node in nodes:
+        node.start()
+    try:
+        robot = Robot(ros_node)
+        stamps = []
+        ros_node.create_subscription(JointState, '/joint_states',
+                                     lambda m: stamps.append(time_to_nanoseconds(m.header.stamp)),
+                                     STATE_SUBSCRIBER_QOS)
+        robot.wait_for_state()
+        robot.spin(1.0)
+        started_wall = time.monotonic()
+        first_stamp = stamps[-1]
+        robot.reference.publish(joint_path_to_message(plan.path, tuple(robot.names)))
+        goal = plan.gripper_poses[-1][:3, 3]
+        # Until the sim has run the path's duration plus a second, in sim time.
+        deadline = time.monotonic() + 120.0
+        while (stamps[-1] - first_stamp) * 1e-9 < plan.path.duration + 1.0:
+            robot.spin(0.2)
+            assert time.monotonic() < deadline, 'sim time stopped advancing'
+        wall = time.monotonic() - started_wall
+        final = robot.tool_positions(since=time.monotonic() - 0.2)[-1]
+        assert np.linalg.norm(final - goal) < 2e-3, (tmp_path / 'controller.log').read_text()
+        diagnostics = (tmp_path / 'sim.log').read_text()
+        simulated = (stamps[-1] - first_stamp) * 1e-9
+        print(f'lockstep: {simulated:.1f} s simulated in {wall:.1f} s wall '
+              f'({simulated / wall:.2f} x real time)')
+    finally:
+        codes = [node.stop() for node in nodes]
+    assert codes == [0, 0], diagnostics[-2000:]

@@ -219,8 +219,13 @@ def test_services_truth_and_pulley_poses(client, tmp_path):
 
         released = client.call(SetBool, '/sim/grasp', SetBool.Request(data=False))
         assert released.success
+        after = json.loads(client.call(Trigger, '/sim/evaluate', Trigger.Request()).message)
+        assert after['released'] is True
+        # Free-running fast mode lets the released (stretched) belt spring away at once, so
+        # grasping again is checked from a reset, where the belt is at the gripper point.
+        client.call(Trigger, '/sim/reset', Trigger.Request())
         regrasp = client.call(SetBool, '/sim/grasp', SetBool.Request(data=True))
-        assert regrasp.success, regrasp.message  # the belt is still at the gripper point
+        assert regrasp.success, regrasp.message
     finally:
         assert process.stop() == 0, (tmp_path / 'services.log').read_text()
 

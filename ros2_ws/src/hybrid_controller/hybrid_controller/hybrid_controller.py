@@ -157,7 +157,7 @@ class HybridControllerNode(Node):
 
     # --- inputs -------------------------------------------------------------------------
 
-    def _clock(self) -> float:
+    def _loop_time(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9 if self.sim_time else time.monotonic()
 
     def _on_joint_state(self, message: JointState) -> None:
@@ -326,6 +326,10 @@ class HybridControllerNode(Node):
         if self._following is None:
             self._state = ('idle: no reference' if self._latched_fault is None
                            else f'holding: {self._latched_fault}')
+            if self.sim_time:
+                # In lockstep the simulator waits for a command after every state: answer
+                # each one, holding where the arm was last commanded (or is).
+                self._send(self.law.q_command if self.law.q_command is not None else inputs.q)
             return
         if self._held_by_user or self._latched_fault:
             self._send(self.law.q_command)
@@ -399,7 +403,7 @@ class HybridControllerNode(Node):
                     stamp = self._inputs.q_time
                     self._new_state.wait_for(lambda: self._inputs.q_time != stamp
                                              or self._stop.is_set(), timeout=0.5)
-                now = self._clock()
+                now = self._loop_time()
             else:
                 delay = next_tick - time.monotonic()
                 if delay > 0.0:
