@@ -252,7 +252,9 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
                                                'lockstep_timeout': 1.0},
                          log_path=tmp_path / 'sim.log'),
              NodeProcess('hybrid_controller', 'hybrid_controller',
-                         {'topics.reference': REFERENCE_TOPIC, 'use_sim_time': True},
+                         # Stiffer than default: this is about stepping, not compliance.
+                         {'topics.reference': REFERENCE_TOPIC, 'use_sim_time': True,
+                          'admittance.stiffness': [2000.0, 2000.0, 2000.0]},
                          log_path=tmp_path / 'controller.log')]
     for node in nodes:
         node.start()
@@ -268,13 +270,14 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         first_stamp = stamps[-1]
         robot.reference.publish(joint_path_to_message(plan.path, tuple(robot.names)))
         goal = plan.gripper_poses[-1][:3, 3]
-        # Until the sim has run the path's duration plus a second, in sim time.
+        # Until the sim has run the path's duration plus two seconds, in sim time.
         deadline = time.monotonic() + 120.0
-        while (stamps[-1] - first_stamp) * 1e-9 < plan.path.duration + 1.0:
+        while (stamps[-1] - first_stamp) * 1e-9 < plan.path.duration + 2.0:
             robot.spin(0.2)
             assert time.monotonic() < deadline, 'sim time stopped advancing'
         wall = time.monotonic() - started_wall
-        final = robot.tool_positions(since=time.monotonic() - 0.2)[-1]
+        # The mean of the last states: the admittance jitters with the sensor's 2 N of noise.
+        final = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
         assert np.linalg.norm(final - goal) < 2e-3, (tmp_path / 'controller.log').read_text()
         diagnostics = (tmp_path / 'sim.log').read_text()
         simulated = (stamps[-1] - first_stamp) * 1e-9

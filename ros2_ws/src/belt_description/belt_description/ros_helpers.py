@@ -68,15 +68,16 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError:
-        # SIGINT shuts the context down from rclpy's signal handler; if that lands while the
-        # executor builds its wait set, rclpy raises RCLError instead of
-        # ExternalShutdownException. That is a clean shutdown too; anything else is not.
-        if context_ok():
-            raise
     except (ConfigError, ValueError, InvalidParameterValueException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
+    except (_rclpy.RCLError, RuntimeError):
+        # SIGINT shuts the context down from rclpy's signal handler; if that lands while the
+        # executor builds its wait set or takes a message, rclpy raises RCLError (or a
+        # pybind11 RuntimeError from the take) instead of ExternalShutdownException. That
+        # is a clean shutdown too; with the context still up it is a real error.
+        if context_ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
