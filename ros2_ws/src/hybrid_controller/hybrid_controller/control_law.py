@@ -172,12 +172,16 @@ class HybridControlLaw:
         return self.compensated_wrench(self.filtered_wrench, base_R_tool)
 
     def step(self, q_measured: np.ndarray, wrench_tool: np.ndarray | None,
-             reference: Reference) -> CycleOutput:
-        """One cycle; without a wrench (None) the law only tracks the reference."""
+             reference: Reference, base_T_tool: np.ndarray | None = None) -> CycleOutput:
+        """One cycle; without a wrench (None) the law only tracks the reference.
+
+        `base_T_tool`: the measured tool pose, if the caller has computed it already.
+        """
         if self.q_command is None:
             raise RuntimeError('reset() the law from the measured joints before stepping')
         gains, dt = self.gains, self.dt
-        base_T_tool = self.kinematics.frame_pose(q_measured, self.frame)
+        if base_T_tool is None:
+            base_T_tool = self.kinematics.frame_pose(q_measured, self.frame)
         external = (np.zeros(6) if wrench_tool is None else
                     self.external_wrench(np.asarray(wrench_tool, dtype=float),
                                          base_T_tool[:3, :3]))

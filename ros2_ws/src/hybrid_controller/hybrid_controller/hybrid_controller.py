@@ -317,8 +317,11 @@ class HybridControllerNode(Node):
                                               inputs.wrench_time, self.config.require_wrench))
         self._cycle_count += 1
         publish_state = self._cycle_count % self.config.state_divider == 0
-        if publish_state and inputs.q is not None and inputs.q_problem is None:
-            self._publish_tool_pose(inputs.q)
+        # The measured tool pose, once per cycle: published, checked and used by the law.
+        base_T_tool = (self.kinematics.frame_pose(inputs.q)
+                       if inputs.q is not None and inputs.q_problem is None else None)
+        if publish_state and base_T_tool is not None:
+            self._publish_tool_pose(base_T_tool)
         self._input_fault = fault
         if fault:
             self._hold(fault, latched=False)
@@ -342,15 +345,14 @@ class HybridControllerNode(Node):
             return
         if inputs.wrench is not None:
             # The limit applies to each raw sample: the filter would delay a hold by cycles.
-            base_R_tool = self.kinematics.frame_pose(inputs.q)[:3, :3]
-            excess = self.monitor.check_wrench(self.law.compensated_wrench(inputs.wrench,
-                                                                           base_R_tool))
+            excess = self.monitor.check_wrench(self.law.compensated_wrench(
+                inputs.wrench, base_T_tool[:3, :3]))
             if excess:
                 self._hold(excess, latched=True)
                 return
         out = self.law.step(inputs.q, inputs.wrench, Reference(
             sample.position, sample.rotation, sample.velocity,
-            force_setpoint=self.config.force_setpoint))
+            force_setpoint=self.config.force_setpoint), base_T_tool)
         self._send(out.q_command)
         if publish_state:
             self._publish_correction(out.correction)
@@ -378,11 +380,11 @@ class HybridControllerNode(Node):
     def _send(self, q: np.ndarray) -> None:
         self.command_publisher.publish(Float64MultiArray(data=[float(v) for v in q]))
 
-    def _publish_tool_pose(self, q: np.ndarray) -> None:
+    def _publish_tool_pose(self, base_T_tool: np.ndarray) -> None:
         message = PoseStamped()
         message.header.frame_id = self.base_frame
         message.header.stamp = self.get_clock().now().to_msg()
-        message.pose = matrix_to_pose(self.kinematics.frame_pose(q))
+        message.pose = matrix_to_pose(base_T_tool)
         self.tool_pose_publisher.publish(message)
 
     def _publish_correction(self, correction: np.ndarray) -> None:
