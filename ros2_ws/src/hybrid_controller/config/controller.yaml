@@ -23,7 +23,7 @@ force:                           # PI regulation on the force axes. The arm is a
   kp: [0.0001, 0.0001, 0.0001]   # 1e5 N/m stiff at the tool, so kp x 1e5 = 10 1/s stays well
   ki: [0.001, 0.001, 0.001]      # below the servo's and the wrench filter's bandwidth
                                  # (m/s per N, m/s per N s)
-  integral_limit: 2.0            # N s: ki x 2 N s = 2 mm/s of approach speed at most
+  integral_limit: 0.5            # N s: ki x 0.5 N s = 0.5 mm/s of approach from the integral
 motion:
   position_gain: 250.0           # 1/s
   orientation_gain: 50.0         # 1/s

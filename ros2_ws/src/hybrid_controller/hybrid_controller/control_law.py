@@ -50,7 +50,7 @@ class ControlGains:
     stiffness: np.ndarray = field(default_factory=lambda: np.full(3, 500.0))  # N/m
     force_kp: np.ndarray = field(default_factory=lambda: np.full(3, 0.0001))  # m/s per N
     force_ki: np.ndarray = field(default_factory=lambda: np.full(3, 0.001))  # m/s per N s
-    force_integral_limit: float = 2.0        # N s
+    force_integral_limit: float = 0.5        # N s
     position_gain: float = 250.0             # 1/s, commanded pose -> tool twist
     orientation_gain: float = 50.0           # 1/s
     max_linear_speed: float = 0.25           # m/s, of the commanded tool point
