@@ -25,7 +25,7 @@ from belt_description.ros_helpers import (LATCHED_QOS, STATE_PUBLISHER_QOS,
 from belt_description.task_board import load_task_board
 from belt_planner.offline_planner import OfflinePlanner
 from belt_planner.planner_config import load_planner_config
-from sim_bridge.demo import distance_to_polyline
+from bc_policy.metrics import distance_to_polyline
 
 REFERENCE_TOPIC = '/controller_test/reference'
 GRIPPER_MASS = 0.5  # kg below the wrist sensor (URDF gripper_link)

@@ -19,7 +19,7 @@ NODE_EXECUTABLES = {
     'demo_recorder': {'recorder': 'recorder'},
     'bc_policy': {'policy_server': 'policy_server'},
 }
-TOOL_EXECUTABLES = {'sim_bridge': {'demo', 'pull_test'},
+TOOL_EXECUTABLES = {'sim_bridge': {'experiment', 'bringup', 'pull_test'},
                     'belt_planner': {'generate_paths', 'identify'},
                     'hybrid_controller': {'teleop'},
                     'demo_recorder': {'player', 'recover_bag', 'export_dataset'},

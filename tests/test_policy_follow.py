@@ -11,7 +11,7 @@ from belt_description.messages import matrix_to_pose, pose_to_matrix
 from belt_description.process_graph import NodeProcess
 from belt_description.ros_helpers import STATE_SUBSCRIBER_QOS
 from conftest import wait_until
-from sim_bridge.demo import distance_to_polyline
+from bc_policy.metrics import distance_to_polyline
 from test_policy_service import call, trained_policy
 
 

@@ -20,6 +20,14 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>belt_planner</exec_depend>
+  <exec_depend>hybrid_controller</exec_depend>
+  <exec_depend>demo_recorder</exec_depend>
+  <exec_depend>bc_policy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -24,7 +24,8 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = sim_bridge.sim:main',
-            'demo = sim_bridge.demo:main',
+            'bringup = sim_bridge.bringup:main',
+            'experiment = sim_bridge.experiment:main',
             'pull_test = sim_bridge.pull_test:main',
         ],
     },

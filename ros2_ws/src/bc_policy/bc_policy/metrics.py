@@ -88,3 +88,15 @@ def compare(first: np.ndarray, second: np.ndarray,
     return {'rmse_mm': 1000.0 * rmse(a, b, count),
             'dtw_mm_per_point': 1000.0 * dtw(a, b) / count,
             'frechet_mm': 1000.0 * discrete_frechet(a, b)}
+
+
+def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Shortest distance from each point to a polyline (both (N, 3)): how far a followed
+    path strays from the one it followed, whatever the timing."""
+    starts, ends = polyline[:-1], polyline[1:]
+    segments = ends - starts
+    lengths = np.maximum(np.einsum('ij,ij->i', segments, segments), 1e-18)
+    offsets = points[:, None, :] - starts[None, :, :]
+    fractions = np.clip(np.einsum('nij,ij->ni', offsets, segments) / lengths, 0.0, 1.0)
+    nearest = starts[None] + fractions[..., None] * segments[None]
+    return np.min(np.linalg.norm(points[:, None, :] - nearest, axis=2), axis=1)

@@ -54,6 +54,7 @@ from hybrid_controller.safety import SafetyMonitor, vector_problem
 
 COMMAND_TOPIC = '/forward_position_controller/commands'
 WINDOW = 30000  # cycles the loop figures on /diagnostics cover
+IDLE_RESYNC_ANGLE = 0.02  # rad: far more than the servo's tracking error while holding
 TARE_SAMPLES = 250  # 0.5 s of wrench readings at 500 Hz
 
 
@@ -329,6 +330,7 @@ class HybridControllerNode(Node):
         if self._following is None:
             self._state = ('idle: no reference' if self._latched_fault is None
                            else f'holding: {self._latched_fault}')
+            self._adopt_moved_arm(inputs.q)
             if self.sim_time:
                 # In lockstep the simulator waits for a command after every state: answer
                 # each one, holding where the arm was last commanded (or is).
@@ -359,6 +361,18 @@ class HybridControllerNode(Node):
         self._previous_reference = sample.position
         self._reference_time += self.period
         self._state = 'at the reference end' if sample.finished else 'following'
+
+    def _adopt_moved_arm(self, q: np.ndarray) -> None:
+        """While idle, an arm far from its last command was moved or reset from outside
+        (the simulator's `~/reset`, the pendant's freedrive): hold it where it now is
+        instead of driving it back."""
+        if self.law.q_command is None:
+            return
+        moved = float(np.max(np.abs(q - self.law.q_command)))
+        if moved > IDLE_RESYNC_ANGLE:
+            self.law.reset(q)
+            self.get_logger().info(f'idle: the arm moved {moved:.3f} rad from the last '
+                                   'command; holding it where it is')
 
     def _hold(self, reason: str, latched: bool) -> None:
         # Log each kind of fault when it starts, then at most once a second: input faults

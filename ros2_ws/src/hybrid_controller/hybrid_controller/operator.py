@@ -7,7 +7,8 @@ frame), which the simulator applies to the tool; what the person intends is publ
 `~/intended_correction` (Vector3Stamped) for evaluation. The decision rule and the
 person's dynamics are in `operator_model.py`. It runs on the ROS clock, so in the
 simulator's fast mode (`use_sim_time`) it keeps sim time like everything else. It only
-pushes while the controller is following (a correction arrived within `stale_after`).
+pushes while the controller is following (a correction arrived within `stale_after`)
+and the parameter `enabled` is true.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ class OperatorNode(Node):
         self.declare_parameter('stale_after', 0.1, ParameterDescriptor(
             description='s without a correction after which the person lets go',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)]))
+        self.declare_parameter('enabled', True, ParameterDescriptor(
+            description='false: the person keeps their hands off (an uncorrected run)'))
         settings = OperatorSettings(**{name: float(self.get_parameter(name).value)
                                        for name in self._settings_names})
         self.board = load_task_board()
@@ -99,7 +102,8 @@ class OperatorNode(Node):
     def _update(self) -> None:
         now = self._now()
         following = now - self._correction_time <= self.get_parameter('stale_after').value
-        if self.operator is None or self._tool is None or not following:
+        enabled = self.get_parameter('enabled').value
+        if self.operator is None or self._tool is None or not following or not enabled:
             if self.operator is not None:
                 self.operator.reset()  # not guiding: hands off
             return

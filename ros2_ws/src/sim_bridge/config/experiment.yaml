@@ -1,0 +1,58 @@
+# The end-to-end experiment (console script `experiment`, the README's main job) and the
+# node graph it runs on (console script `bringup`, launch/experiment.launch.py). Every
+# value is checked by sim_bridge/experiment_config.py. Seconds are sim time unless noted.
+output_dir: out/experiment
+seeds:
+  identification: 0        # truth seed of the belt the pull test identifies
+  demonstrations: 1        # demonstration i runs on truth seed demonstrations + i
+  held_out: 1001           # held-out instance i on truth seed held_out + i
+  offline_paths: 0         # the planner batch's randomisation
+  training: 0              # policy training and the pairing of virtual demonstrations
+sizes:
+  full:                    # the default run (the paper's sizes)
+    offline_paths: 100
+    demonstrations: 10     # offline paths 0..9, corrected by the simulated operator
+    virtual_demonstrations: 100
+    held_out: 10           # randomised task instances every condition is evaluated on
+    max_epochs: 200
+  quick:                   # what CI runs end to end
+    offline_paths: 10
+    demonstrations: 3
+    virtual_demonstrations: 20
+    held_out: 2
+    max_epochs: 40
+episode:
+  settle_before_release: 0.5   # s after the reference ends, still holding the belt
+  settle_after_release: 1.0    # s after letting go, before the sim evaluates the belt
+  wall_timeout: 180.0          # s of wall time an episode may take before it is a failure
+  service_timeout: 60.0        # s of wall time a service call may take (the batch: 20x)
+# The graph: one process per node, with its parameters. `bringup` and the launch file
+# start exactly these; the experiment adds the run's paths (output directories, the
+# identified planner config, the trained policy).
+graph:
+  sim:
+    package: sim_bridge
+    parameters: {time_mode: fast}
+  hybrid_controller:
+    package: hybrid_controller
+    parameters:
+      use_sim_time: true
+      topics.reference: /experiment/reference
+      topics.reference_type: path
+  operator:
+    package: hybrid_controller
+    parameters: {use_sim_time: true}
+  recorder:
+    package: demo_recorder
+    parameters:
+      use_sim_time: true
+      topics: [/joint_states, /force_torque_sensor_broadcaster/wrench,
+               /hybrid_controller/tool_pose, /hybrid_controller/correction,
+               /experiment/reference, /human/wrench, /operator/intended_correction,
+               /sim/belt_state, /clock]
+  planner:
+    package: belt_planner
+    parameters: {}
+  policy_server:
+    package: bc_policy
+    parameters: {}
