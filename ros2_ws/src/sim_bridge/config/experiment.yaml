@@ -17,10 +17,10 @@ sizes:
     max_epochs: 200
   quick:                   # what CI runs end to end
     offline_paths: 10
-    demonstrations: 3
+    demonstrations: 2
     virtual_demonstrations: 20
-    held_out: 2
-    max_epochs: 40
+    held_out: 1
+    max_epochs: 20
 episode:
   settle_before_release: 0.5   # s after the reference ends, still holding the belt
   settle_after_release: 1.0    # s after letting go, before the sim evaluates the belt

@@ -313,7 +313,7 @@ class Experiment:
         request.goal.pose = matrix_to_pose(self.base_T_pulley)
         plan = self.client.call(GetPlan, '/policy_server/generate_path', request).plan
         if not plan.poses:
-            return None, 'the policy gave no path (see logs/policy_server.log)'
+            return None, 'refused: the policy gave no path (see logs/policy_server.log)'
         return plan, None
 
     def episode(self, spec: EpisodeSpec) -> dict:

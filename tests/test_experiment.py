@@ -1,0 +1,199 @@
+"""The end-to-end experiment: its config and bringup, and the quick mode run through the real
+graph, with a node killed mid-run and the run resumed."""
+
+import importlib.util
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from belt_description.config import ConfigError
+from belt_description.paths import share_file
+from belt_description.process_graph import executable_path
+from sim_bridge.experiment_config import (GRAPH_NODES, default_config_path, graph_nodes,
+                                          load_experiment_config)
+
+TABLE_ROWS = {'demonstration', 'offline', 'human', 'bc_human', 'bc_virtual'}
+
+
+def _write_config(tmp_path, edit) -> Path:
+    data = yaml.safe_load(default_config_path().read_text())
+    edit(data)
+    path = tmp_path / 'experiment.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize('edit, problem', [
+    (lambda d: d['sizes']['quick'].update(demonstrations=20), 'need as many offline paths'),
+    (lambda d: d['sizes']['full'].update(held_out=0), 'held_out'),
+    (lambda d: d['graph']['sim'].update(package='belt_planner'), "in package 'sim_bridge'"),
+    (lambda d: d['graph'].pop('recorder'), 'recorder: is missing'),
+    (lambda d: d['episode'].update(settle_afterr=1.0), 'unknown key'),
+    (lambda d: d['seeds'].update(held_out=-1), 'seeds.held_out'),
+])
+def test_bad_experiment_configs_are_refused_naming_the_key(tmp_path, edit, problem):
+    with pytest.raises(ConfigError, match=re.escape(problem)):
+        load_experiment_config(_write_config(tmp_path, edit))
+
+
+def test_the_graph_has_every_node_with_the_run_paths(tmp_path):
+    config = load_experiment_config()
+    specs = {spec.executable: spec for spec in graph_nodes(config, tmp_path, tmp_path / 'p.st')}
+    assert {name: spec.package for name, spec in specs.items()} == GRAPH_NODES
+    assert specs['recorder'].parameters['output_dir'] == str(tmp_path / 'bags')
+    assert specs['policy_server'].parameters['policy_path'] == str(tmp_path / 'p.st')
+    # Every node of the fast-mode graph keeps sim time except those that only answer requests.
+    assert specs['sim'].parameters['time_mode'] == 'fast'
+    for name in ('hybrid_controller', 'operator', 'recorder'):
+        assert specs[name].parameters['use_sim_time'] is True
+
+
+def _launch_nodes(launch_file: Path, output_dir: Path) -> list[dict]:
+    """The Node actions the launch file creates: with launch_ros when it is installed (a full
+    ROS install, docker/), else through recording stand-ins for the two launch packages,
+    which are not available as wheels here; either way the launch file's own code runs."""
+    try:
+        from launch import LaunchContext
+        from launch.actions import OpaqueFunction
+        from launch_ros.actions import Node
+        real = True
+    except ImportError:
+        real = False
+    if not real:
+        created = []
+        stand_ins = {
+            'launch': types.SimpleNamespace(LaunchDescription=list),
+            'launch.actions': types.SimpleNamespace(
+                DeclareLaunchArgument=lambda name, default_value='', **_: (name, default_value),
+                OpaqueFunction=lambda function: function),
+            'launch.substitutions': types.SimpleNamespace(
+                LaunchConfiguration=lambda name: types.SimpleNamespace(
+                    perform=lambda context: context[name])),
+            'launch_ros.actions': types.SimpleNamespace(
+                Node=lambda **kwargs: created.append(kwargs) or kwargs),
+        }
+        saved = {name: sys.modules.get(name) for name in stand_ins}
+        sys.modules.update({name: types.ModuleType(name) for name in stand_ins})
+        for name, namespace in stand_ins.items():
+            sys.modules[name].__dict__.update(vars(namespace))
+    try:
+        spec = importlib.util.spec_from_file_location('experiment_launch', launch_file)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        description = module.generate_launch_description()
+        if real:
+            context = LaunchContext()
+            context.launch_configurations.update(config='', output_dir=str(output_dir))
+            opaque = [a for a in description.entities if isinstance(a, OpaqueFunction)][0]
+            nodes = [a for a in opaque.execute(context) if isinstance(a, Node)]
+            return [{'package': n.node_package, 'executable': n.node_executable,
+                     'parameters': n._Node__parameters[0]} for n in nodes]
+        arguments = dict(a for a in description if isinstance(a, tuple))
+        arguments['output_dir'] = str(output_dir)
+        [function] = [a for a in description if callable(a)]
+        function(arguments)
+        return [{key: kwargs[key] for key in ('package', 'executable')}
+                | {'parameters': kwargs['parameters'][0]} for kwargs in created]
+    finally:
+        if not real:
+            for name, module in saved.items():
+                if module is None:
+                    sys.modules.pop(name, None)
+                else:
+                    sys.modules[name] = module
+
+
+def test_launch_file_starts_what_bringup_starts(tmp_path):
+    launch_file = share_file('launch', 'experiment.launch.py', package='sim_bridge')
+    launched = _launch_nodes(launch_file, tmp_path)
+    brought_up = [{'package': s.package, 'executable': s.executable, 'parameters': s.parameters}
+                  for s in graph_nodes(load_experiment_config(), tmp_path)]
+    assert launched == brought_up
+    assert len(launched) == len(GRAPH_NODES)
+
+
+def _mcap_counts(bag: Path) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for mcap_file in bag.glob('*.mcap'):
+        with open(mcap_file, 'rb') as stream:
+            for _, channel, _ in make_reader(stream).iter_messages():
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts
+
+
+def _start_quick_run(output_dir: Path) -> subprocess.Popen:
+    return subprocess.Popen([str(executable_path('sim_bridge', 'experiment')), '--mode', 'quick',
+                             '--output-dir', str(output_dir)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+@pytest.mark.timeout(1500)
+def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
+    output_dir = tmp_path / 'run'
+    # Run 1: kill the simulator once the first demonstration is recorded.
+    first = _start_quick_run(output_dir)
+    lines, pids = [], {}
+    for line in first.stdout:
+        lines.append(line)
+        if 'graph up:' in line:
+            pids = {name: int(pid) for name, pid in re.findall(r"'(\w+)': (\d+)", line)}
+        if 'demonstrations 1/' in line:
+            os.kill(pids['sim'], signal.SIGKILL)
+            break
+    rest, _ = first.communicate(timeout=120)
+    output = ''.join(lines) + rest
+    assert first.returncode == 1, output
+    assert re.search(r"stage 'demonstrations' failed: node sim was killed by signal 9", output), \
+        output
+    first_episode = output_dir / 'episodes' / 'demonstration_00.json'
+    recorded_before = first_episode.stat().st_mtime
+    bags_before = sorted(p for p in (output_dir / 'bags').rglob('*.mcap'))
+
+    # Run 2: the same command resumes: finished stages and episodes are not redone.
+    started = time.monotonic()
+    second = _start_quick_run(output_dir)
+    output, _ = second.communicate(timeout=1200)
+    assert second.returncode == 0, output
+    for stage in ('identify', 'offline_paths'):
+        assert f'{stage}: done in an earlier run, skipped' in output
+    assert first_episode.stat().st_mtime == recorded_before
+    assert 'demonstration_00' not in output
+    # Nothing recorded is lost: every bag of run 1 is still there, the interrupted one too.
+    assert all(bag.exists() for bag in bags_before)
+    print(f'resumed run: {time.monotonic() - started:.0f} s')
+
+    summary = json.loads((output_dir / 'summary.json').read_text())
+    assert {row['key'] for row in summary['table']} == TABLE_ROWS
+    run = json.loads((output_dir / 'run.json').read_text())
+    assert all(run['stages'][stage]['status'] == 'done' for stage in
+               ('identify', 'offline_paths', 'demonstrations', 'train', 'evaluate', 'report'))
+    for artefact in ('report.html', 'paths_3d.png', 'tension.png', 'dataset/index.json',
+                     'policies/bc_human.safetensors', 'policies/bc_virtual.safetensors',
+                     'identify/planner.yaml'):
+        assert (output_dir / artefact).stat().st_size > 0, artefact
+    sizes = summary['sizes']
+    assert len(summary['episodes']) == sizes['demonstrations'] + 4 * sizes['held_out']
+    band_upper = summary['force_band_n'][1]
+    for name, episode in summary['episodes'].items():
+        # Every episode bag reads back with the mcap library (not the recorder's reader):
+        # 500 Hz state and a tension trace over the whole episode.
+        counts = _mcap_counts(Path(episode['bag']))
+        assert counts.get('/joint_states', 0) > 1000, (name, counts)
+        assert counts.get('/sim/belt_state', 0) > 1000, (name, counts)
+        if not episode['outcome'].startswith('refused'):
+            assert counts.get('/experiment/reference', 0) >= 1, (name, counts)
+        if episode['success']:
+            assert episode['peak_tension_n'] <= band_upper, name
+    episodes_per_row = np.array([row['episodes'] for row in summary['table']])
+    assert np.all(episodes_per_row >= 1)
