@@ -40,7 +40,8 @@ class NodeProcess:
             for name, value in self.parameters.items():
                 text = str(value).lower() if isinstance(value, bool) else str(value)
                 command += ['-p', f'{name}:={text}']
-        output = open(self.log_path, 'w') if self.log_path else subprocess.DEVNULL
+        # Appended: a rerun of the same graph (a resumed experiment) keeps the earlier logs.
+        output = open(self.log_path, 'a') if self.log_path else subprocess.DEVNULL
         self.process = subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT,
                                         start_new_session=True)
         return self

@@ -334,7 +334,7 @@ class HybridControllerNode(Node):
             if self.sim_time:
                 # In lockstep the simulator waits for a command after every state: answer
                 # each one, holding where the arm was last commanded (or is).
-                self._send(self.law.q_command if self.law.q_command is not None else inputs.q)
+                self._send(self.law.q_command)
             return
         if self._held_by_user or self._latched_fault:
             self._send(self.law.q_command)
@@ -367,6 +367,7 @@ class HybridControllerNode(Node):
         (the simulator's `~/reset`, the pendant's freedrive): hold it where it now is
         instead of driving it back."""
         if self.law.q_command is None:
+            self.law.reset(q)  # the first state: hold the arm here (echoing it would creep)
             return
         moved = float(np.max(np.abs(q - self.law.q_command)))
         if moved > IDLE_RESYNC_ANGLE:

@@ -199,6 +199,11 @@ class Experiment:
 
     def offline_paths(self) -> dict:
         count = self.sizes.offline_paths
+        # From the task's exact start: the nominal world, just reset.
+        self.client.set_parameters('sim', {'seed': -1})
+        reset = self.client.trigger_json('/sim/reset')
+        self.client.wait_sim_time(reset['sim_time_s'] + RESET_SETTLE,
+                                  self.config.episode.wall_timeout, 'sim after reset')
         log(f'offline_paths: planning {count} paths (/planner/generate; progress in '
             f'{self.graph.log_dir / "planner.log"})')
         answer = self.client.trigger_json('/planner/generate',
@@ -336,6 +341,7 @@ class Experiment:
         if reference is not None:
             duration = client.publish_reference(reference)
             start = client.sim_now()
+            client.wait_following(timing.service_timeout)
             client.wait_sim_time(start + duration + timing.settle_before_release, deadline_s,
                                  f'episode {spec.id}: following the reference')
         else:

@@ -15,6 +15,7 @@ from typing import Callable
 
 import numpy as np
 import rclpy
+from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Path as PathMessage
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
@@ -26,6 +27,7 @@ from belt_description.messages import time_to_nanoseconds
 from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS
 
 REFERENCE_TOPIC = '/experiment/reference'
+CORRECTION_TOPIC = '/hybrid_controller/correction'
 
 
 class GraphError(RuntimeError):
@@ -42,7 +44,14 @@ class ExperimentClient(Node):
         self.reference_publisher = self.create_publisher(PathMessage, REFERENCE_TOPIC,
                                                          LATCHED_QOS)
         self.create_subscription(Clock, '/clock', self._on_clock, STATE_SUBSCRIBER_QOS)
+        # The controller publishes its correction only while it follows a reference.
+        self.corrections = 0
+        self.create_subscription(Vector3Stamped, CORRECTION_TOPIC, self._on_correction,
+                                 STATE_SUBSCRIBER_QOS)
         self._service_clients: dict[str, object] = {}
+
+    def _on_correction(self, message: Vector3Stamped) -> None:
+        self.corrections += 1
 
     def _on_clock(self, message: Clock) -> None:
         self.sim_time = time_to_nanoseconds(message.clock) * 1e-9
@@ -115,6 +124,16 @@ class ExperimentClient(Node):
         """Publish the path the controller follows; its duration (s)."""
         if not path.poses:
             raise GraphError('empty reference path')
+        self.corrections = 0
         self.reference_publisher.publish(path)
         stamps = np.array([time_to_nanoseconds(p.header.stamp) for p in path.poses]) * 1e-9
         return float(stamps[-1] - stamps[0])
+
+    def wait_following(self, timeout: float) -> None:
+        """Until the controller follows the reference just published (its correction
+        arrives); GraphError naming the controller's log if it does not."""
+        try:
+            self.spin_until(lambda: self.corrections > 0, timeout, 'waiting for the controller')
+        except GraphError:
+            raise GraphError(f'hybrid_controller did not follow the reference within '
+                             f'{timeout:.0f} s (no {CORRECTION_TOPIC}); see its log') from None
