@@ -88,6 +88,11 @@ class SimNode(Node):
             declare(name, getattr(defaults, name), ParameterDescriptor(
                 description=f'{description}; applied at the next ~/reset with seed >= 0',
                 floating_point_range=_float_range(0.0, high)))
+        for axis in ('x', 'y'):
+            declare(f'target_offset_bias_{axis}', 0.0, ParameterDescriptor(
+                description=f'systematic target pulley offset along board {axis} (m), added '
+                            'to the random disc; applied at the next ~/reset with seed >= 0',
+                floating_point_range=_float_range(-0.01, 0.01)))
         declare('tension_limit', 40.0, ParameterDescriptor(
             description='belt tension the episode must stay below to succeed (N)',
             floating_point_range=_float_range(1.0, 500.0)))
@@ -174,8 +179,8 @@ class SimNode(Node):
 
     # --- parameters ----------------------------------------------------------------------
     def _randomisation(self) -> Randomisation:
-        names = ('target_offset_radius', 'rest_length_spread', 'stiffness_spread',
-                 'damping_spread', 'friction_spread')
+        names = [name for name in Randomisation.__dataclass_fields__
+                 if name != 'min_seated_stretch']
         return Randomisation(**{name: self.get_parameter(name).value for name in names})
 
     def _truth_from_parameters(self):

@@ -27,6 +27,10 @@ NOMINAL_FRICTION = 0.6            # polyurethane on aluminium
 class Randomisation:
     """Spreads of the truth around nominal (uniform draws)."""
     target_offset_radius: float = 0.002  # m, target pulley offset in the board plane (disc)
+    # m, board frame: how far the cell's target pulley really sits from where its model
+    # puts it, the same in every draw (the disc is added to it)
+    target_offset_bias_x: float = 0.0
+    target_offset_bias_y: float = 0.0
     rest_length_spread: float = 0.01     # relative, +-
     stiffness_spread: float = 0.2        # relative, +-
     damping_spread: float = 0.3          # relative, +-
@@ -38,7 +42,11 @@ class Randomisation:
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if not (math.isfinite(value) and value >= 0.0):
+            if field.name.startswith('target_offset_bias'):
+                if not (math.isfinite(value) and abs(value) <= 0.01):
+                    raise ValueError(f'randomisation {field.name} must be within +-0.01 m, '
+                                     f'got {value}')
+            elif not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'randomisation {field.name} must be finite and >= 0, '
                                  f'got {value}')
         if self.rest_length_spread >= 0.1 or self.stiffness_spread >= 0.9:
@@ -87,7 +95,8 @@ def sample_truth(board: TaskBoard, seed: int,
         angle = rng.uniform(0.0, 2.0 * math.pi)
         truth = Truth(
             seed=seed,
-            target_offset=radius * np.array([math.cos(angle), math.sin(angle)]),
+            target_offset=(np.array([spread.target_offset_bias_x, spread.target_offset_bias_y])
+                           + radius * np.array([math.cos(angle), math.sin(angle)])),
             rest_length=board.belt.loop_length * (1.0 + rng.uniform(-1, 1)
                                                   * spread.rest_length_spread),
             axial_stiffness=NOMINAL_AXIAL_STIFFNESS * (1.0 + rng.uniform(-1, 1)

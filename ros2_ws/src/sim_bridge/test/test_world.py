@@ -147,6 +147,17 @@ def test_truth_is_drawn_deterministically_within_its_spreads():
     assert nominal_truth(board).seed is None
 
 
+def test_a_systematic_target_offset_shifts_every_draw_by_the_same_amount():
+    board = load_task_board()
+    biased = Randomisation(target_offset_radius=0.001, target_offset_bias_x=0.003,
+                           target_offset_bias_y=-0.001)
+    for seed in range(20):
+        offset = sample_truth(board, seed, biased).target_offset
+        assert np.linalg.norm(offset - np.array([0.003, -0.001])) <= 0.001 + 1e-12
+    with pytest.raises(ValueError, match='within'):
+        Randomisation(target_offset_bias_x=0.02)
+
+
 @pytest.fixture(scope='module')
 def belt_world():
     world = SimWorld()
