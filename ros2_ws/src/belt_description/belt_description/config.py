@@ -96,6 +96,20 @@ class ConfigReader:
         return tuple(self._check_number(f'{key}[{index}]', item, minimum, maximum, False)
                      for index, item in enumerate(value))
 
+    def vector_list(self, key: str, length: int) -> list[tuple[float, ...]]:
+        """A non-empty list of vectors of `length` finite numbers."""
+        value = self.raw(key)
+        if not isinstance(value, Sequence) or isinstance(value, str) or not value:
+            raise self.error(key, f'must be a non-empty list of {length}-vectors, got {value!r}')
+        rows = []
+        for index, row in enumerate(value):
+            if not isinstance(row, Sequence) or isinstance(row, str) or len(row) != length:
+                raise self.error(f'{key}[{index}]', f'must be a list of {length} numbers, '
+                                 f'got {row!r}')
+            rows.append(tuple(self._check_number(f'{key}[{index}][{axis}]', item, None, None,
+                                                 False) for axis, item in enumerate(row)))
+        return rows
+
     def string(self, key: str, *, choices: Iterable[str] | None = None,
                default: str | None = None) -> str:
         if default is not None and key not in self._data:

@@ -60,6 +60,26 @@ class Belt:
 
 
 @dataclass(frozen=True)
+class SeatingVia:
+    """A via point of the seating motion in cylindrical coordinates about the target pulley."""
+    angle: float   # rad about the axis, from the outward direction (away from the start
+    #                pulley), counterclockwise seen from above (board z)
+    radius: float  # m, gripper point from the axis
+    height: float  # m, gripper point above the groove's mid-plane
+
+
+@dataclass(frozen=True)
+class SeatingMotion:
+    """The scripted gripper motion that seats the belt on the target pulley (see
+    config/task_board.yaml, task.seating_motion): from the grasp point in a straight line to
+    the first via point, then between via points linearly in (angle, radius, height), i.e.
+    along arcs round the pulley's axis; the last via point is the goal."""
+    via: tuple[SeatingVia, ...]
+    speed: float   # m/s of the gripper point along the path
+    arc_step: float = math.radians(5.0)  # rad: longest angle between path points
+
+
+@dataclass(frozen=True)
 class CollisionPrimitive:
     """A box (size = full extents) or a cylinder (size = radius, length) along local z."""
     name: str
@@ -78,6 +98,26 @@ class TaskBoard:
     target: str     # the pulley the robot stretches it over
     board_p_grasp: np.ndarray  # gripper point holding the belt at the start, board frame
     goal_radius: float         # gripper distance from the target axis at the goal
+    seating_motion: SeatingMotion
+
+    def board_seating_path(self) -> np.ndarray:
+        """The seating motion's gripper points (M, 3), board frame, on this board's target
+        pulley, from the grasp point to the goal; consecutive points are joined by straight
+        lines (at most `arc_step` of angle round the axis apart)."""
+        target, motion = self.target_pulley, self.seating_motion
+        outward = target.board_p_center[:2] - self.start_pulley.board_p_center[:2]
+        heading = math.atan2(outward[1], outward[0])
+        via = np.array([[v.angle, v.radius, v.height] for v in motion.via])
+        rows = [via[:1]]
+        for before, after in zip(via[:-1], via[1:]):
+            pieces = max(1, math.ceil(abs(after[0] - before[0]) / motion.arc_step - 1e-9))
+            fractions = np.linspace(0.0, 1.0, pieces + 1)[1:, None]
+            rows.append(before + fractions * (after - before))
+        angle, radius, height = np.vstack(rows).T
+        points = np.column_stack([target.board_p_center[0] + radius * np.cos(heading + angle),
+                                  target.board_p_center[1] + radius * np.sin(heading + angle),
+                                  target.groove_height + height])
+        return np.vstack([self.board_p_grasp, points])
 
     @property
     def base_p_grasp(self) -> np.ndarray:
@@ -168,6 +208,29 @@ def _read_pulley(reader: ConfigReader, name: str) -> Pulley:
     return pulley
 
 
+def _read_seating_motion(task: ConfigReader, goal_radius: float,
+                         target: Pulley) -> SeatingMotion:
+    section = task.section('seating_motion')
+    speed = section.number('speed', positive=True, maximum=0.5)
+    via = []
+    for index, (angle, radius, height) in enumerate(section.vector_list('via', 3)):
+        if not -2.0 * math.pi <= angle <= 2.0 * math.pi:
+            raise section.error(f'via[{index}]', f'angle {angle} rad is beyond one turn')
+        if not 0.5 * target.flange_diameter < radius <= 0.2:
+            raise section.error(f'via[{index}]', f'radius {radius} m must lie outside the '
+                                f'{target.name} pulley\'s flange and within 0.2 m')
+        if not -0.5 * target.groove_width < height <= 0.2:
+            raise section.error(f'via[{index}]', f'height {height} m must be above the '
+                                f'groove\'s bottom face and within 0.2 m')
+        via.append(SeatingVia(angle, radius, height))
+    section.finish()
+    last = via[-1]
+    if abs(last.angle) > 1e-9 or abs(last.radius - goal_radius) > 1e-9 or abs(last.height) > 1e-9:
+        raise section.error('via', f'must end at the goal [0, goal_radius ({goal_radius}), 0], '
+                            f'got {[last.angle, last.radius, last.height]}')
+    return SeatingMotion(tuple(via), speed)
+
+
 def load_task_board(path: Path | str | None = None) -> TaskBoard:
     """Load and validate the task board; default: the installed config/task_board.yaml."""
     reader = load_yaml(path or share_file('config', 'task_board.yaml'))
@@ -207,11 +270,12 @@ def load_task_board(path: Path | str | None = None) -> TaskBoard:
     if goal_radius <= 0.5 * pulleys[target].flange_diameter:
         raise task.error('goal_radius', f'puts the gripper inside the {target} pulley\'s '
                          f'flange (radius {0.5 * pulleys[target].flange_diameter} m)')
+    seating_motion = _read_seating_motion(task, goal_radius, pulleys[target])
     task.finish()
     reader.finish()
 
     task_board = TaskBoard(base_T_board, plate, pulleys, belt, looped_on, target,
-                           board_p_grasp, goal_radius)
+                           board_p_grasp, goal_radius, seating_motion)
     start, goal = task_board.start_pulley, task_board.target_pulley
     clearance = 0.5 * (start.flange_diameter + goal.flange_diameter)
     if task_board.center_distance() <= clearance:

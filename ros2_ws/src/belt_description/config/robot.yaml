@@ -22,9 +22,9 @@ planning_position_limits:
 # Start pose: gripper_tcp at the task's grasp point (config/task_board.yaml, task.grasp_point)
 # holding the belt taut from the pulley it is looped on, tool z pointing down.
 home:
-  shoulder_pan_joint: -0.2514
-  shoulder_lift_joint: -1.3843
-  elbow_joint: 2.0639
-  wrist_1_joint: -2.2503
+  shoulder_pan_joint: -0.2275
+  shoulder_lift_joint: -1.1847
+  elbow_joint: 1.9765
+  wrist_1_joint: -2.3625
   wrist_2_joint: -1.5708
-  wrist_3_joint: -0.2514
+  wrist_3_joint: -0.2275

@@ -28,9 +28,29 @@ belt:
 task:
   looped_on: large
   target: small
-  # Where the gripper holds the belt when the task starts (board frame, tool z down):
-  # above the middle of the board, the belt taut from the large pulley's groove.
-  grasp_point: [0.0, 0.0, 0.157]
+  # Where the gripper holds the belt when the task starts (board frame, tool z down): above
+  # the target pulley, 45 mm above the groove plane, the belt just taut from the large
+  # pulley's groove over the top of the small one. (Held higher or nearer the large pulley,
+  # the strands rise so steeply that the belt rides up over the large pulley's flange.)
+  grasp_point: [0.072, 0.0, 0.075]
   # Where the gripper ends (before it lets go): in the target pulley's groove plane,
   # this far from its axis on the side away from the other pulley, clear of the flange.
   goal_radius: 0.024
+  # The scripted motion that seats the belt (docs/SIM_BRIDGE.md, "Seating motion"). Via
+  # points [angle (rad, about the target's axis from the side away from the large pulley,
+  # counterclockwise from above), radius (m from the axis), height (m above the groove
+  # plane)], joined along arcs round the axis; the grasp point comes first, the goal last.
+  # A point grip brings both strands over the pulley together, so they go into the groove
+  # one at a time: swing to one side until the strand on that side slips off the flange
+  # and drops into the groove plane, come back to hook it into the groove, swing to the
+  # other side for the second strand, come back to the goal.
+  seating_motion:
+    speed: 0.03             # m/s
+    via:
+      - [0.0, 0.024, 0.014]      # over the far side: both strands across the flange
+      - [0.7854, 0.028, 0.005]   # +45 deg, down: the +y strand slips off the flange
+      - [0.7854, 0.027, 0.003]   # into the groove plane
+      - [0.0, 0.024, 0.003]      # back: the +y strand hooks into the groove
+      - [-1.0472, 0.025, 0.004]  # -60 deg: the -y strand slips off the flange
+      - [-1.0472, 0.025, 0.0]    # into the groove plane
+      - [0.0, 0.024, 0.0]        # back to the goal: both strands in the groove

@@ -53,6 +53,8 @@ class BeltParameters:
     substeps: int = 6         # per physics step: keeps each Newton step small near kinks
     nodes: int = 80           # 5 mm apart: gaps between the 4 mm node spheres stay
     #                           narrower than the 3 mm flanges, so a flange cannot slip through
+    rate_filter_time: float = 0.01  # s, low-pass of the elongation rate the damping uses
+    #                           (see Belt.step: the solve's length jitter is not the loop's rate)
 
     def __post_init__(self) -> None:
         for name in ('rest_length', 'axial_stiffness', 'diameter', 'mass', 'inertial_mass'):
@@ -64,6 +66,9 @@ class BeltParameters:
             raise ValueError(f'belt needs at least 16 nodes, got {self.nodes}')
         if self.substeps < 1:
             raise ValueError(f'belt needs at least one substep, got {self.substeps}')
+        if not 0.0 <= self.rate_filter_time <= 1.0:
+            raise ValueError(f'belt rate_filter_time must be within [0, 1] s, '
+                             f'got {self.rate_filter_time}')
 
     @property
     def loop_stiffness(self) -> float:
@@ -251,7 +256,7 @@ class Belt:
         self._velocities = np.zeros_like(self._positions)
         self.edge_force = np.zeros(count)  # N, per edge after the last step (< 0: pushed)
         self.stuck = np.zeros(count, dtype=bool)
-        self.elongation_rate = 0.0         # m/s over the last step
+        self.elongation_rate = 0.0         # m/s, low-passed (rate_filter_time)
         self.held: int | None = None
         self._held_position = np.zeros(3)  # board frame
         self.gripper_force = np.zeros(3)   # N, the belt's pull on the gripper (base frame)
@@ -336,8 +341,16 @@ class Belt:
         # is damped by backward Euler itself. (Integrated into that motion explicitly it
         # goes unstable for a few light free nodes; per edge, implicitly, it turns node
         # jitter into uneven tension round a belt that must share it.)
+        # The rate is low-passed: where the belt bends sharply round a flange's rim next to
+        # the gripper, or snaps into a groove on release, the solve's loop length jitters by
+        # up to 2 mm from one step to the next (1 m/s), and lambda d d_dot on that raw rate
+        # read 60-120 N spikes on a belt whose elastic tension was 20-29 N. The model's
+        # damping was meant for (and is identified from) the loop's motion at the gripper's
+        # rates, mm/s to cm/s, which a 10 ms filter passes.
         elongation = self.elongation()
-        self.elongation_rate = (elongation - elongation_before) / dt
+        raw_rate = (elongation - elongation_before) / dt
+        blend = dt / (parameters.rate_filter_time + dt)
+        self.elongation_rate += blend * (raw_rate - self.elongation_rate)
         self.edge_force += parameters.damping * max(elongation, 0.0) * self.elongation_rate
         self._held_position = end_hold
         self._update_gripper_force()
