@@ -1,76 +1,115 @@
-"""Open-loop check of the nominal task in the sim: a hand-made carry, release, evaluate.
+"""Open-loop check of the seating motion in the sim: nominal world, randomised truths,
+robustness to the target pulley's offset and to the belt's spread, and corrections.
 
-    source scripts/env.sh && python bench/open_loop_task.py --json out/open_loop_task.json
+    source scripts/env.sh && python bench/open_loop_task.py --json out/open_loop_task.json \
+        [--seeds 20] [--offsets 2 4 6 8] [--directions 8] [--no-sweeps]
 
-From the start (belt looped on the large pulley, gripper at the grasp point, tool z down)
-the gripper follows straight lines through hand-picked points in the board frame: above and
-beyond the small pulley, down its far side, to the task's goal point in the groove plane;
-joint targets come from IK every 0.1 mm of path at `--speed`. Then it releases the belt,
-waits a second, and asks the evaluator. Prints and writes the evaluator's metrics, the peak
-tension and where the belt ended up.
+Each run resets the world (`SimWorld`, deterministic), follows the task's seating motion
+(config/task_board.yaml, task.seating_motion) planned on the nominal board open loop
+(sim_bridge.seating), lets go, settles 0.6 s and asks the evaluator. Reported:
+- `nominal`: the nominal world (success, peak tension, coverages).
+- `seeds`: randomised truths (the sim node's default spreads), k of N successes.
+- `offset_sweep`: nominal belt, target pulley moved by size (mm) in each direction
+  (degrees, board frame; 0 = away from the large pulley); `corrected` reruns each failure
+  with the motion planned on the moved pulley (the correction a person would make: shift
+  the motion with the pulley).
+- `belt_sweep`: centred pulley, belt stiffness and rest length at the spread's corners.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
+import time
 from pathlib import Path
 
 import numpy as np
 
 from belt_description.kinematics import Kinematics
-from sim_bridge.truth import nominal_truth
+from sim_bridge.seating import MotionVariant, run_motion
+from sim_bridge.truth import Randomisation, nominal_truth, sample_truth, true_board
 from sim_bridge.world import SimWorld
 
-# Board-frame gripper points after the grasp point (m): over and beyond the small pulley
-# (centre (0.065, 0), flange top 35.5 mm), down its far side, then the goal.
-WAYPOINTS = ((0.090, 0.0, 0.070), (0.095, 0.0, 0.035))
+
+def summary(run) -> dict:
+    metrics = run.metrics
+    return {'success': run.success, 'seated': metrics['seated'],
+            'peak_tension_n': round(metrics['peak_tension_n'], 2),
+            'small_coverage_rad': round(metrics['small_coverage_rad'], 3),
+            'large_coverage_rad': round(metrics['large_coverage_rad'], 3),
+            'max_height_off_groove_plane_mm': round(1e3 * metrics['max_height_off_groove_plane_m'], 2)}
 
 
-def carry(world: SimWorld, kinematics: Kinematics, speed: float) -> list[dict]:
-    board = world.board
-    pose = kinematics.frame_pose(kinematics.config.home)
-    to_base = board.base_T_board
-    points = [pose[:3, 3]] + [to_base[:3, :3] @ np.array(p) + to_base[:3, 3]
-                              for p in WAYPOINTS] + [board.base_p_goal]
-    q = kinematics.config.home.copy()
-    log = []
-    for start, end in zip(points[:-1], points[1:]):
-        steps = max(2, int(np.linalg.norm(end - start) / (speed * world.timestep)))
-        for fraction in np.linspace(0.0, 1.0, steps)[1:]:
-            pose[:3, 3] = start + (end - start) * fraction
-            q = kinematics.solve_ik(pose, q).q
-            world.command(q)
-            world.step()
-        log.append({'reached_m': [round(v, 4) for v in world.gripper_position()],
-                    'tension_n': world.belt.tension()})
-    return log
+def run_truth(world: SimWorld, kinematics: Kinematics, truth, plan_board=None,
+              variant: MotionVariant = MotionVariant()) -> dict:
+    world.reset(truth)
+    return summary(run_motion(world, kinematics, plan_board or world.nominal_board, variant))
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', type=Path, required=True)
-    parser.add_argument('--speed', type=float, default=0.05, help='gripper speed (m/s)')
+    parser.add_argument('--seeds', type=int, default=20)
+    parser.add_argument('--offsets', type=float, nargs='*', default=[2.0, 4.0, 6.0, 8.0],
+                        help='target pulley offsets to sweep (mm)')
+    parser.add_argument('--directions', type=int, default=8)
+    parser.add_argument('--no-sweeps', action='store_true')
     args = parser.parse_args()
-    world = SimWorld(truth=None)
-    world.reset(nominal_truth(world.nominal_board))
-    legs = carry(world, Kinematics(), args.speed)
-    at_goal = world.evaluate(40.0)
-    world.release()
-    for _ in range(500):
-        world.step()
-    metrics = world.evaluate(40.0)
-    result = {'success': metrics['success'], 'peak_tension_n': metrics['peak_tension_n'],
-              'legs': legs, 'at_goal_before_release': at_goal, 'after_release': metrics}
+    started = time.monotonic()
+    world, kinematics = SimWorld(), Kinematics()
+    nominal = nominal_truth(world.nominal_board)
+    result: dict = {'nominal': run_truth(world, kinematics, nominal)}
+    print('nominal', result['nominal'], flush=True)
+
+    seeds = []
+    for seed in range(args.seeds):
+        truth = sample_truth(world.nominal_board, seed, Randomisation())
+        seeds.append({'seed': seed, **truth.to_dict(), **run_truth(world, kinematics, truth)})
+        print('seed', seed, seeds[-1]['success'], seeds[-1]['peak_tension_n'], flush=True)
+    result['seeds'] = {'successes': sum(row['success'] for row in seeds), 'runs': len(seeds),
+                       'rows': seeds}
+
+    if not args.no_sweeps:
+        sweep = []
+        for size in args.offsets:
+            for index in range(args.directions):
+                angle = 360.0 * index / args.directions
+                offset = 1e-3 * size * np.array([math.cos(math.radians(angle)),
+                                                 math.sin(math.radians(angle))])
+                truth = dataclasses.replace(nominal, target_offset=offset)
+                board = true_board(world.nominal_board, truth)
+                seated_stretch = board.seated_path_length() / truth.rest_length - 1.0
+                row = {'offset_mm': size, 'direction_deg': angle,
+                       'seated_stretch': round(seated_stretch, 5),
+                       **run_truth(world, kinematics, truth)}
+                if not row['success']:
+                    # The correction: the same motion about where the pulley really is.
+                    row['corrected'] = run_truth(world, kinematics, truth, plan_board=board)
+                sweep.append(row)
+                print('offset', size, angle, row['success'],
+                      row.get('corrected', {}).get('success'), row['peak_tension_n'], flush=True)
+        result['offset_sweep'] = sweep
+        belt = []
+        spread = Randomisation()
+        for stiffness in (-1.0, 0.0, 1.0):
+            for length in (-1.0, 0.0, 1.0):
+                truth = dataclasses.replace(
+                    nominal,
+                    axial_stiffness=nominal.axial_stiffness * (1 + stiffness * spread.stiffness_spread),
+                    rest_length=nominal.rest_length * (1 + length * spread.rest_length_spread))
+                belt.append({'stiffness_factor': 1 + stiffness * spread.stiffness_spread,
+                             'rest_length_m': truth.rest_length,
+                             **run_truth(world, kinematics, truth)})
+                print('belt', belt[-1]['stiffness_factor'], truth.rest_length,
+                      belt[-1]['success'], belt[-1]['peak_tension_n'], flush=True)
+        result['belt_sweep'] = belt
+    result['wall_time_s'] = round(time.monotonic() - started, 1)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2))
-    print(json.dumps({key: result[key] for key in ('success', 'peak_tension_n', 'legs')},
-                     indent=2))
-    print('at goal:', {k: at_goal[k] for k in ('seated_target', 'loops_other',
-                                              'small_nodes_in_groove', 'large_nodes_in_groove',
-                                              'max_height_off_groove_plane_m', 'tension_n')})
-    print('after release:', {k: metrics[k] for k in ('seated', 'small_nodes_in_groove',
-                                                    'large_nodes_in_groove')})
+    print(json.dumps({'nominal': result['nominal'],
+                      'seeds': f"{result['seeds']['successes']}/{result['seeds']['runs']}"}))
     return 0
 
 

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 import yaml
 
@@ -44,6 +45,22 @@ def test_shipped_task_board_matches_the_wrs2020_belt_task():
     assert 0.005 < stretch < 0.015  # a seated belt is stretched about 0.9 %
 
 
+def test_seating_path_runs_from_the_grasp_point_round_the_target_to_the_goal():
+    board = load_task_board()
+    path = board.board_seating_path()
+    assert path[0] == pytest.approx(board.board_p_grasp)
+    base_p_end = board.base_T_board[:3, :3] @ path[-1] + board.base_T_board[:3, 3]
+    assert base_p_end == pytest.approx(board.base_p_goal, abs=1e-9)
+    target = board.target_pulley
+    offset = path[1:, :2] - target.board_p_center[:2]
+    angles = np.unwrap(np.arctan2(offset[:, 1], offset[:, 0]))
+    assert np.max(np.abs(np.diff(angles))) <= math.radians(5.0) + 1e-9
+    # Round both sides of the pulley, always outside its flange, never below the groove.
+    assert angles.max() > math.radians(40.0) and angles.min() < math.radians(-55.0)
+    assert np.linalg.norm(offset, axis=1).min() >= 0.5 * target.flange_diameter + 0.003
+    assert path[1:, 2].min() == pytest.approx(target.groove_height)
+
+
 def test_shipped_robot_config_lists_the_driver_joints():
     config = load_robot_config()
     assert config.joint_names == ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint',
@@ -67,6 +84,14 @@ def test_shipped_robot_config_lists_the_driver_joints():
      'unknown key'),
     (lambda d: d['pulleys']['small'].update(center_xy=[-0.03, 0.0]),
      'pulleys.small.center_xy', 'flanges overlap'),
+    (lambda d: d['task']['seating_motion']['via'].pop(), 'task.seating_motion.via',
+     'must end at the goal'),
+    (lambda d: d['task']['seating_motion']['via'][1].__setitem__(1, 0.015),
+     'task.seating_motion.via[1]', "outside the small pulley's flange"),
+    (lambda d: d['task']['seating_motion']['via'][2].__setitem__(2, 'low'),
+     'task.seating_motion.via[2][2]', 'must be a number'),
+    (lambda d: d['task']['seating_motion'].update(speed=0.0), 'task.seating_motion.speed',
+     'must be positive'),
 ])
 def test_bad_task_board_is_refused(tmp_path, edit, key, problem):
     assert_refused(tmp_path, 'task_board.yaml', load_task_board, edit, key, problem)
