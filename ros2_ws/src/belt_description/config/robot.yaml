@@ -22,9 +22,9 @@ planning_position_limits:
 # Start pose: gripper_tcp at the task's grasp point (config/task_board.yaml, task.grasp_point)
 # holding the belt taut from the pulley it is looped on, tool z pointing down.
 home:
-  shoulder_pan_joint: -0.2275
-  shoulder_lift_joint: -1.1847
-  elbow_joint: 1.9765
-  wrist_1_joint: -2.3625
+  shoulder_pan_joint: -0.2252
+  shoulder_lift_joint: -1.1682
+  elbow_joint: 1.9628
+  wrist_1_joint: -2.3653
   wrist_2_joint: -1.5708
-  wrist_3_joint: -0.2275
+  wrist_3_joint: -0.2252

@@ -28,11 +28,12 @@ belt:
 task:
   looped_on: large
   target: small
-  # Where the gripper holds the belt when the task starts (board frame, tool z down): above
-  # the target pulley, 45 mm above the groove plane, the belt just taut from the large
-  # pulley's groove over the top of the small one. (Held higher or nearer the large pulley,
-  # the strands rise so steeply that the belt rides up over the large pulley's flange.)
-  grasp_point: [0.072, 0.0, 0.075]
+  # Where the gripper holds the belt when the task starts (board frame, tool z down): over
+  # the far half of the target pulley, 40 mm above the groove plane, the belt taut (about
+  # 4 N) from the large pulley's groove over the top of the small one. (Held higher or
+  # nearer the large pulley, the strands rise so steeply that the belt rides up over the
+  # large pulley's flange.)
+  grasp_point: [0.080, 0.0, 0.070]
   # Where the gripper ends (before it lets go): in the target pulley's groove plane,
   # this far from its axis on the side away from the other pulley, clear of the flange.
   goal_radius: 0.024

@@ -175,8 +175,9 @@ def start_path(board: TaskBoard, rest_length: float, stretch: float = 0.005,
     The belt lies in the looped-on pulley's groove on its pitch circle, leaves it along the
     tangent in the groove plane until it clears the upper flange's rim, and runs straight up
     to the gripper on both sides. Where it leaves the circle is chosen so that the centre
-    line is `stretch` longer than `rest_length`: with the grasp point well above a low
-    flange, a belt wrapped further round than that would slide up over the rim anyway.
+    line is `stretch` longer than `rest_length` (with the grasp point well above a low
+    flange, a belt wrapped further round than that would slide up over the rim anyway), or,
+    for a grasp point too far out for that, where the belt runs taut (stretched more).
     """
     pulley = board.start_pulley
     grasp = board.board_p_grasp if board_p_grasp is None else np.asarray(board_p_grasp, float)
@@ -208,9 +209,17 @@ def start_path(board: TaskBoard, rest_length: float, stretch: float = 0.005,
                                            axis=1)))
 
     target = rest_length * (1.0 + stretch)
-    low, high = 0.0, math.pi - exit_angle - 1e-3   # length falls as the offset grows
-    if not length(path(high)) <= target <= length(path(low)):
+    # The length falls as the exits move apart, until the strands run straight from the
+    # tangent points' rim exits to the gripper (the taut shape), then grows again as they
+    # would cut round the pulley. A grasp point farther out than that stretches the belt
+    # beyond `stretch`: the taut shape is the start then.
+    offsets = np.linspace(0.0, math.pi - exit_angle - 1e-3, 400)
+    taut = float(offsets[int(np.argmin([length(path(offset)) for offset in offsets]))])
+    if target <= length(path(taut)):
+        return path(taut)
+    if length(path(0.0)) < target:
         raise ValueError(f'no start shape of length {target:.4f} m for this grasp point')
+    low, high = 0.0, taut
     for _ in range(60):
         middle = 0.5 * (low + high)
         low, high = (middle, high) if length(path(middle)) > target else (low, middle)
