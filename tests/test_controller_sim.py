@@ -117,7 +117,8 @@ def test_the_tool_tracks_a_planned_path_with_no_push(graph):
     deviation = distance_to_polyline(measured, planned)
     assert np.linalg.norm(measured[-1] - planned[-1]) < 2e-3, (logs / 'controller.log').read_text()
     assert np.sqrt(np.mean(deviation ** 2)) < 2e-3
-    assert np.linalg.norm(measured[0] - planned[-1]) > 0.1  # it did travel the path
+    # It did travel the path (start to goal: 41 mm).
+    assert np.linalg.norm(measured[0] - planned[-1]) > 0.03
 
 
 @pytest.mark.graph({}, {'admittance.stiffness': [500.0, 1000.0, 2000.0]}, [])

@@ -38,7 +38,7 @@ def test_the_controller_follows_a_path_generated_by_the_policy(ros_node, tmp_pat
         request.goal.header.frame_id = 'base_link'
         request.goal.pose = matrix_to_pose(board.base_T_pulley(board.target))
         path = call(ros_node, request)
-        assert len(path.poses) > 20, (tmp_path / 'policy_server.log').read_text()
+        assert len(path.poses) > 12, (tmp_path / 'policy_server.log').read_text()
         planned = np.array([pose_to_matrix(p.pose)[:3, 3] for p in path.poses])
         duration = (path.poses[-1].header.stamp.sec - path.poses[0].header.stamp.sec) + 1.0
         tool_positions.clear()

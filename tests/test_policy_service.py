@@ -78,7 +78,7 @@ def test_policy_server_generates_paths_and_refuses_bad_requests(ros_node, tmp_pa
         start = home.copy()
         start[:3, 3] += [0.002, -0.003, 0.001]
         path = call(ros_node, request_for(pulley, start))
-        assert len(path.poses) > 20 and path.header.frame_id == 'base_link'
+        assert len(path.poses) > 12 and path.header.frame_id == 'base_link'
         positions = np.array([pose_to_matrix(p.pose)[:3, 3] for p in path.poses])
         assert np.linalg.norm(positions[0] - start[:3, 3]) < 1e-6
         assert np.linalg.norm(positions[-1] - board.base_p_goal) < 3e-3
@@ -119,7 +119,7 @@ def test_policy_server_generates_paths_and_refuses_bad_requests(ros_node, tmp_pa
         wait_until(lambda: False, 1.0, ros_node)
         path = call(ros_node, request_for(pulley))
         ros_node.destroy_timer(timer)
-        assert len(path.poses) > 20
+        assert len(path.poses) > 12
         first = pose_to_matrix(path.poses[0].pose)[:3, 3]
         assert np.linalg.norm(first - home[:3, 3]) < 1e-6
 

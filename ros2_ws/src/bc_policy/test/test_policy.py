@@ -146,7 +146,8 @@ def test_rollout_becomes_a_timed_path_and_a_joint_trajectory(setting, trained):
     start = setting['home']
     path, joint_path, result = generate(policy, start, setting['pulley'], kinematics,
                                         kinematics.config.home)
-    assert result.converged and 40 < result.steps < settings.max_steps
+    # The task's start is 41 mm from its goal: ~26 steps of the policy.
+    assert result.converged and 20 < result.steps < settings.max_steps
     np.testing.assert_allclose(path.base_p_tool[0], start[:3, 3], atol=1e-12)
     np.testing.assert_allclose(path.rotations[0].as_matrix(), start[:3, :3], atol=1e-9)
     # Ends where the task ends: the groove plane, beyond the pulley (synthetic goal).
@@ -223,7 +224,8 @@ def test_samples_teach_one_step_ahead_and_stopping(setting):
     steps = np.linalg.norm(samples.base_p_next - samples.base_p_tool, axis=1)
     moving = steps[:-data.end_repeats]
     # Every step is step_length long (the last one shorter), then end_repeats of staying.
-    np.testing.assert_allclose(moving[:-1], data.step_length, rtol=1e-3)
+    # (Chords of step_length arcs: 0.6 % shorter where the task's short path turns most.)
+    np.testing.assert_allclose(moving[:-1], data.step_length, rtol=1e-2)
     assert 0.0 < moving[-1] <= data.step_length
     np.testing.assert_array_equal(steps[-data.end_repeats:], 0.0)
     np.testing.assert_allclose(samples.states, samples.base_p_tool - setting['pulley'])

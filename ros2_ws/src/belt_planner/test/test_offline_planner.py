@@ -78,7 +78,8 @@ def test_bad_start_configurations_are_refused(planner, change, words):
 def test_a_slack_start_is_refused(planner):
     kinematics = planner.kinematics
     target = kinematics.frame_pose(kinematics.config.home)
-    target[2, 3] -= 0.06  # lower the gripper: the belt goes slack
+    # Toward the large pulley at the same height (the start is over the small one): slack.
+    target[:3, 3] -= 0.03 * planner.board.base_T_board[:3, 0]
     q = kinematics.solve_ik(target, kinematics.config.home).q
     with pytest.raises(PlanningError, match='outside the band'):
         planner.plan(q)
