@@ -218,7 +218,7 @@ def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, r
 
 
 @pytest.mark.graph({'seed': 5, 'target_offset_radius': 0.008}, {},
-                   [('hybrid_controller', 'operator')])
+                   [('hybrid_controller', 'operator', {'intention': 'offset'})])
 def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
     robot, logs = graph
     corrections, intended = [], []

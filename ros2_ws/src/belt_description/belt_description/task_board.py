@@ -7,6 +7,7 @@ about the geometry comes from here, loaded from `config/task_board.yaml`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -118,6 +119,18 @@ class TaskBoard:
                                   target.board_p_center[1] + radius * np.sin(heading + angle),
                                   target.groove_height + height])
         return np.vstack([self.board_p_grasp, points])
+
+    def base_seating_path(self) -> np.ndarray:
+        """`board_seating_path` in the robot base frame."""
+        return self.board_seating_path() @ self.base_T_board[:3, :3].T + self.base_T_board[:3, 3]
+
+    def with_target_offset(self, board_offset_xy: np.ndarray) -> 'TaskBoard':
+        """The same board with the target pulley moved in the plate plane (board frame, m):
+        where a real cell's pulley sits when it is off its modelled place."""
+        target = self.pulleys[self.target]
+        moved = dataclasses.replace(target, board_p_center=target.board_p_center
+                                    + np.append(np.asarray(board_offset_xy, float), 0.0))
+        return dataclasses.replace(self, pulleys={**self.pulleys, self.target: moved})
 
     @property
     def base_p_grasp(self) -> np.ndarray:

@@ -1,11 +1,14 @@
 """Node `operator`: the simulated person who corrects the path by pushing the tool.
 
 It reads the simulator's truth (`/sim/truth`, for the target pulley's real offset), the
-measured tool pose and the controller's live correction (so it sees the reference as
-tool minus correction), and publishes the push on `/human/wrench` (WrenchStamped, base
-frame), which the simulator applies to the tool; what the person intends is published on
-`~/intended_correction` (Vector3Stamped) for evaluation. The decision rule and the
-person's dynamics are in `operator_model.py`. It runs on the ROS clock, so in the
+measured tool pose, the controller's live correction (so it sees the reference as tool
+minus correction) and the path the controller follows (`reference_topic`, nav_msgs/Path,
+for its duration: the person keeps pace with it), and publishes the push on `/human/wrench`
+(WrenchStamped, base frame), which the simulator applies to the tool; what the person
+intends is published on `~/intended_correction` (Vector3Stamped) for evaluation. What they
+want (`intention`: `seating`, the task's seating motion round the real pulley, or
+`offset`, the path shifted onto the real pulley near it) and the person's dynamics are in
+`operator_model.py`. It runs on the ROS clock, so in the
 simulator's fast mode (`use_sim_time`) it keeps sim time like everything else. It only
 pushes while the controller is following (a correction arrived within `stale_after`)
 and the parameter `enabled` is true.
@@ -17,14 +20,17 @@ import json
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
+from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from belt_description.messages import time_to_nanoseconds
 from belt_description.ros_helpers import (LATCHED_QOS, STATE_PUBLISHER_QOS,
                                           STATE_SUBSCRIBER_QOS, run_node)
 from belt_description.task_board import load_task_board
-from hybrid_controller.operator_model import OperatorSettings, SimulatedOperator
+from hybrid_controller.operator_model import (OffsetIntention, OperatorSettings,
+                                              SeatingIntention, SimulatedOperator)
 
 TRUTH_TOPIC = '/sim/truth'
 
@@ -49,11 +55,24 @@ class OperatorNode(Node):
         self.declare_parameter('stale_after', 0.1, ParameterDescriptor(
             description='s without a correction after which the person lets go',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)]))
+        self.declare_parameter('intention', 'seating', ParameterDescriptor(
+            description="what the person wants: 'seating' (the task's seating motion round "
+                        "the real pulley) or 'offset' (the path shifted onto it near it)",
+            read_only=True))
+        self.declare_parameter('reference_topic', '/planner/path', ParameterDescriptor(
+            description='the path (nav_msgs/Path) the controller follows: its duration '
+                        'paces the seating intention', read_only=True))
         self.declare_parameter('enabled', True, ParameterDescriptor(
             description='false: the person keeps their hands off (an uncorrected run)'))
         settings = OperatorSettings(**{name: float(self.get_parameter(name).value)
                                        for name in self._settings_names})
+        self.intention_kind = self.get_parameter('intention').value
+        if self.intention_kind not in ('seating', 'offset'):
+            raise ValueError(f"parameter intention must be 'seating' or 'offset', got "
+                             f'{self.intention_kind!r}')
         self.board = load_task_board()
+        self._reference_duration: float | None = None
+        self._following_since: float | None = None
         self.base_p_groove = self.board.base_T_pulley(self.board.target)[:3, 3]
         self._settings = settings
         self.operator: SimulatedOperator | None = None
@@ -69,6 +88,8 @@ class OperatorNode(Node):
                                  STATE_SUBSCRIBER_QOS)
         self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
                                  self._on_correction, STATE_SUBSCRIBER_QOS)
+        self.create_subscription(Path, self.get_parameter('reference_topic').value,
+                                 self._on_reference, LATCHED_QOS)
         self.create_timer(1.0 / self.get_parameter('rate_hz').value, self._update)
         self.get_logger().info('waiting for the simulator truth on ' + TRUTH_TOPIC)
 
@@ -85,10 +106,22 @@ class OperatorNode(Node):
             self.get_logger().error(f'ignoring unusable truth: {error}')
             return
         base_offset = self.board.base_T_board[:3, :3] @ np.append(offset, 0.0)
-        self.operator = SimulatedOperator(self._settings, self.base_p_groove, base_offset,
+        if self.intention_kind == 'seating':
+            intention = SeatingIntention(self.board.with_target_offset(offset)
+                                         .base_seating_path())
+        else:
+            intention = OffsetIntention(self._settings, self.base_p_groove, base_offset)
+        self.operator = SimulatedOperator(self._settings, intention,
                                           int(self.get_parameter('seed').value))
         self.get_logger().info(f'truth: the target pulley is off by '
                                f'{np.round(offset * 1000, 2).tolist()} mm; correcting for it')
+
+    def _on_reference(self, message: Path) -> None:
+        if len(message.poses) < 2:
+            self._reference_duration = None
+            return
+        stamps = [time_to_nanoseconds(pose.header.stamp) for pose in message.poses]
+        self._reference_duration = max((stamps[-1] - stamps[0]) * 1e-9, 1e-3)
 
     def _on_tool(self, message: PoseStamped) -> None:
         p = message.pose.position
@@ -106,9 +139,14 @@ class OperatorNode(Node):
         if self.operator is None or self._tool is None or not following or not enabled:
             if self.operator is not None:
                 self.operator.reset()  # not guiding: hands off
+            self._following_since = None
             return
+        if self._following_since is None:
+            self._following_since = now  # the robot has just started along the reference
+        progress = ((now - self._following_since) / self._reference_duration
+                    if self._reference_duration else 0.0)
         reference = self._tool - self._correction
-        push, intended = self.operator.force(now, self._tool, reference)
+        push, intended = self.operator.force(now, self._tool, reference, progress)
         stamp = self.get_clock().now().to_msg()
         wrench = WrenchStamped()
         wrench.header.stamp, wrench.header.frame_id = stamp, 'base_link'

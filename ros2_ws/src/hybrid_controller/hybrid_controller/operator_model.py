@@ -1,13 +1,17 @@
 """The simulated person who corrects an offline path by pushing the tool (pure: no rclpy).
 
-What the person wants. They know the cell as it really is (the simulator's truth): the
-target pulley sits `target_offset` away from where the planner believed it. The part of
-the path that matters is the last one, where the belt goes round the target pulley and
-into its groove; there the person wants the gripper shifted by that offset, so the belt
-is laid round the pulley where it really is. The intended correction is therefore
-`w(h) * target_offset` (in the plate plane), with w rising smoothly from 0 when the gripper
-is `engage_height` above the target's groove to 1 at `full_height`: high above the board a
-person lets the robot carry the belt as planned.
+What the person wants (an *intention*; both see the cell as it really is, the simulator's
+truth):
+- `SeatingIntention` (what the experiment uses): the person knows how a belt goes on. A
+  point grip brings both strands over the pulley together, so they guide the gripper along
+  the task's seating motion (`TaskBoard.seating_motion`: over the far side, swing to one
+  side until that strand drops into the groove, back, the same on the other side, back to
+  the goal) round the target pulley where it really is, keeping pace with the reference:
+  at the fraction tau of the reference's duration they want the gripper at the fraction
+  tau of the seating path's length. Their correction is that point minus the reference.
+- `OffsetIntention`: the target pulley sits `target_offset` away from where the planner
+  believed; near the pulley the person wants the gripper shifted by that offset (weight
+  rising smoothly from 0 at `engage_height` above the groove to 1 at `full_height`).
 
 How they push. Like a person guiding a robot by hand: they see where the tool is with a
 reaction delay, compare it with where they want it (the reference the robot follows, which
@@ -56,47 +60,79 @@ def _smoothstep(x: float) -> float:
     return x * x * (3.0 - 2.0 * x)
 
 
-class SimulatedOperator:
-    """Force (base frame, N) the person applies to the tool at each update."""
+class OffsetIntention:
+    """Near the target pulley, the path shifted by the pulley's true offset."""
 
     def __init__(self, settings: OperatorSettings, base_p_groove: np.ndarray,
-                 base_offset: np.ndarray, seed: int = 0) -> None:
+                 base_offset: np.ndarray) -> None:
         """`base_p_groove`: nominal target groove centre; `base_offset`: its true offset."""
         self.settings = settings
         self.base_p_groove = np.asarray(base_p_groove, dtype=float)
         self.base_offset = np.asarray(base_offset, dtype=float)
-        self.rng = np.random.default_rng(seed)
-        self.reset()
 
-    def reset(self) -> None:
-        self._seen: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
-        self._integral = np.zeros(3)
-        self._noise = np.zeros(3)
-        self._last_time: float | None = None
-        self._last_tool: np.ndarray | None = None
-
-    def intended_correction(self, base_p_tool: np.ndarray) -> np.ndarray:
+    def correction(self, progress: float, base_p_tool: np.ndarray,
+                   base_p_reference: np.ndarray) -> np.ndarray:
         settings = self.settings
         height = float(base_p_tool[2] - self.base_p_groove[2])
         weight = _smoothstep((settings.engage_height - height)
                              / (settings.engage_height - settings.full_height))
         return weight * self.base_offset
 
-    def force(self, t: float, base_p_tool: np.ndarray, base_p_reference: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray]:
-        """(push force, intended correction) at time t, from what the person sees now."""
+
+class SeatingIntention:
+    """The gripper along the seating path (base frame, start to goal), paced by the
+    reference's progress (0 at its start, 1 at its end)."""
+
+    def __init__(self, base_path: np.ndarray) -> None:
+        path = np.asarray(base_path, dtype=float)
+        if path.ndim != 2 or path.shape[1] != 3 or len(path) < 2 or not np.all(
+                np.isfinite(path)):
+            raise ValueError(f'the seating path must be finite (M >= 2, 3), got {path.shape}')
+        self.base_path = path
+        lengths = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        self._arc = np.concatenate([[0.0], np.cumsum(lengths)]) / lengths.sum()
+
+    def point(self, progress: float) -> np.ndarray:
+        s = min(max(progress, 0.0), 1.0)
+        return np.array([np.interp(s, self._arc, axis) for axis in self.base_path.T])
+
+    def correction(self, progress: float, base_p_tool: np.ndarray,
+                   base_p_reference: np.ndarray) -> np.ndarray:
+        return self.point(progress) - np.asarray(base_p_reference, dtype=float)
+
+
+class SimulatedOperator:
+    """Force (base frame, N) the person applies to the tool at each update."""
+
+    def __init__(self, settings: OperatorSettings, intention, seed: int = 0) -> None:
+        self.settings = settings
+        self.intention = intention
+        self.rng = np.random.default_rng(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        self._seen: deque[tuple[float, np.ndarray, np.ndarray, float]] = deque()
+        self._integral = np.zeros(3)
+        self._noise = np.zeros(3)
+        self._last_time: float | None = None
+        self._last_tool: np.ndarray | None = None
+
+    def force(self, t: float, base_p_tool: np.ndarray, base_p_reference: np.ndarray,
+              progress: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(push force, intended correction) at time t, from what the person sees now;
+        `progress`: how far along its duration the reference is (0 to 1)."""
         settings = self.settings
         tool, reference = np.asarray(base_p_tool, float), np.asarray(base_p_reference, float)
-        self._seen.append((t, tool, reference))
+        self._seen.append((t, tool, reference, progress))
         # What they react to is what they saw reaction_delay ago.
         while len(self._seen) > 1 and self._seen[1][0] <= t - settings.reaction_delay:
             self._seen.popleft()
-        _, seen_tool, seen_reference = self._seen[0]
+        _, seen_tool, seen_reference, seen_progress = self._seen[0]
         dt = 0.0 if self._last_time is None else max(t - self._last_time, 0.0)
         velocity = (np.zeros(3) if self._last_tool is None or dt == 0.0
                     else (tool - self._last_tool) / dt)
         self._last_time, self._last_tool = t, tool
-        intended = self.intended_correction(seen_tool)
+        intended = self.intention.correction(seen_progress, seen_tool, seen_reference)
         error = seen_reference + intended - seen_tool
         self._integral = np.clip(self._integral + settings.integral_gain * error * dt,
                                  -settings.integral_limit, settings.integral_limit)

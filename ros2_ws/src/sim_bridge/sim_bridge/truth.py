@@ -79,10 +79,7 @@ def nominal_truth(board: TaskBoard) -> Truth:
 
 def true_board(board: TaskBoard, truth: Truth) -> TaskBoard:
     """The task board as it really is: the target pulley moved by the truth's offset."""
-    target = board.pulleys[board.target]
-    moved = dataclasses.replace(
-        target, board_p_center=target.board_p_center + np.append(truth.target_offset, 0.0))
-    return dataclasses.replace(board, pulleys={**board.pulleys, board.target: moved})
+    return board.with_target_offset(truth.target_offset)
 
 
 def sample_truth(board: TaskBoard, seed: int,
