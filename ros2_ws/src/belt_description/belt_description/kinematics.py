@@ -82,6 +82,15 @@ class Kinematics:
         return pin.computeFrameJacobian(self.model, self.data, self.check_configuration(q),
                                         frame_id, pin.LOCAL_WORLD_ALIGNED)
 
+    def frame_pose_and_jacobian(self, q: np.ndarray, frame: str | None = None
+                                ) -> tuple[np.ndarray, np.ndarray]:
+        """`frame_pose` and `frame_jacobian` at q from one kinematics pass (500 Hz loops)."""
+        frame_id = self.frame_id(frame or self.config.gripper_frame)
+        jacobian = pin.computeFrameJacobian(self.model, self.data, self.check_configuration(q),
+                                            frame_id, pin.LOCAL_WORLD_ALIGNED)
+        # computeFrameJacobian places the frame on its way (data.oMf).
+        return self.data.oMf[frame_id].homogeneous, jacobian
+
     def solve_ik(self, base_T_target: np.ndarray, q_seed: np.ndarray,
                  frame: str | None = None, options: IkOptions = IkOptions()) -> IkResult:
         """Damped least-squares IK within the planning limits.

@@ -21,8 +21,9 @@ def pose_to_matrix(pose: Pose) -> np.ndarray:
     return transform
 
 
-def matrix_to_pose(transform: np.ndarray) -> Pose:
-    pose = Pose()
+def matrix_to_pose(transform: np.ndarray, pose: Pose | None = None) -> Pose:
+    """The pose of a 4x4 transform; filled into `pose` if given (a 500 Hz loop reuses one)."""
+    pose = Pose() if pose is None else pose
     pose.position.x, pose.position.y, pose.position.z = map(float, transform[:3, 3])
     # Pinocchio's conversion: a tenth of scipy's cost, and this runs at 500 Hz.
     x, y, z, w = pin.Quaternion(np.asarray(transform[:3, :3], dtype=float)).coeffs()

@@ -74,6 +74,9 @@ def test_jacobian_matches_central_differences(kinematics, frame):
                 q, frame)[:3, :3].T
             numeric[3:, joint] = [rotation_rate[2, 1], rotation_rate[0, 2], rotation_rate[1, 0]]
         np.testing.assert_allclose(jacobian, numeric, atol=1e-7)
+        pose, same_jacobian = kinematics.frame_pose_and_jacobian(q, frame)
+        np.testing.assert_array_equal(pose, kinematics.frame_pose(q, frame))
+        np.testing.assert_array_equal(same_jacobian, jacobian)
 
 
 def test_ik_converges_from_random_seeds_for_reachable_targets(kinematics):

@@ -125,9 +125,26 @@ class HybridControlLaw:
         self.reset_interaction()
         self.bias = np.zeros(6)
 
+    @property
+    def payload(self) -> Payload:
+        return self._payload
+
+    @payload.setter
+    def payload(self, payload: Payload) -> None:
+        self._payload = payload
+        # The weight's wrench in the tool frame is linear in the tool-frame gravity g:
+        # m [g; c x g]; the 6 x 3 map is fixed per payload (np.cross costs 10 us a call).
+        cx, cy, cz = np.asarray(payload.center_of_mass, dtype=float)
+        self._gravity_map = payload.mass * np.array(
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0],
+             [0.0, -cz, cy], [cz, 0.0, -cx], [-cy, cx, 0.0]])
+
     def set_gains(self, gains: ControlGains) -> None:
         self.gains = gains
         self._filter_alpha = 1.0 - math.exp(-2.0 * math.pi * gains.wrench_cutoff_hz * self.dt)
+        self._position_axes = gains.selection == 1.0
+        self._force_axes = ~self._position_axes
+        self._ik_damping_matrix = gains.ik_damping ** 2 * np.eye(6)
 
     def reset_filter(self) -> None:
         """Restart the wrench filter from the next reading (after a pause in stepping)."""
@@ -148,8 +165,7 @@ class HybridControlLaw:
 
     def gravity_wrench(self, base_R_tool: np.ndarray) -> np.ndarray:
         """The payload's weight as the sensor reads it (tool frame force, torque)."""
-        force = base_R_tool.T @ (self.payload.mass * GRAVITY)
-        return np.concatenate([force, np.cross(self.payload.center_of_mass, force)])
+        return self._gravity_map @ (base_R_tool.T @ GRAVITY)
 
     def tare(self, wrench_tool: np.ndarray, q_measured: np.ndarray) -> None:
         """Take the current reading (minus the payload's weight) as the sensor's bias."""
@@ -161,7 +177,7 @@ class HybridControlLaw:
                            ) -> np.ndarray:
         """Bias- and gravity-compensated wrench in the base frame (force, torque), unfiltered."""
         tool = np.asarray(wrench_tool, dtype=float) - self.bias - self.gravity_wrench(base_R_tool)
-        return np.concatenate([base_R_tool @ tool[:3], base_R_tool @ tool[3:]])
+        return (tool.reshape(2, 3) @ base_R_tool.T).reshape(6)  # force and torque rotated
 
     def external_wrench(self, wrench_tool: np.ndarray, base_R_tool: np.ndarray) -> np.ndarray:
         """The compensated wrench through the low-pass filter: what the law acts on."""
@@ -187,63 +203,74 @@ class HybridControlLaw:
                                          base_T_tool[:3, :3]))
         if reference.expected_wrench is not None:
             external = external - reference.expected_wrench
-        base_R_task = np.eye(3) if reference.base_R_task is None else reference.base_R_task
-        force_task = base_R_task.T @ external[:3]
-
-        position_axes = gains.selection == 1.0
+        base_R_task = reference.base_R_task
+        force_task = external[:3] if base_R_task is None else base_R_task.T @ external[:3]
+        # (Small-array numpy: np.minimum/np.maximum rather than np.clip, plain floats for
+        # norms; the cycle runs 500 times a second next to the node's executor.)
+        position_axes, force_axes = self._position_axes, self._force_axes
         # Admittance on the position axes (semi-implicit Euler, stable for these gains).
         acceleration = (force_task - gains.damping * self.offset_velocity
                         - gains.stiffness * self.offset) / gains.mass
         admittance_velocity = self.offset_velocity + acceleration * dt
         # PI force regulation on the force axes.
-        setpoint = (np.zeros(3) if reference.force_setpoint is None
-                    else np.asarray(reference.force_setpoint, dtype=float))
-        error = force_task - setpoint
+        error = (force_task if reference.force_setpoint is None
+                 else force_task - np.asarray(reference.force_setpoint, dtype=float))
         force_velocity = gains.force_kp * error + gains.force_ki * self.force_integral
-        saturated = np.abs(force_velocity) > gains.max_linear_speed
-        force_velocity = np.clip(force_velocity, -gains.max_linear_speed,
-                                 gains.max_linear_speed)
+        speed_limit = gains.max_linear_speed
+        saturated = np.abs(force_velocity) > speed_limit
+        force_velocity = np.minimum(np.maximum(force_velocity, -speed_limit), speed_limit)
         # Anti-windup: integrate only while the output is not saturated, and clamp.
+        limit = gains.force_integral_limit
         self.force_integral = np.where(
-            ~position_axes & ~saturated,
-            np.clip(self.force_integral + error * dt, -gains.force_integral_limit,
-                    gains.force_integral_limit), self.force_integral)
+            force_axes & ~saturated,
+            np.minimum(np.maximum(self.force_integral + error * dt, -limit), limit),
+            self.force_integral)
         # Position axes: the reference plus the admittance's offset (bounded).
         unclamped = self.offset + admittance_velocity * dt
-        self.offset = np.where(position_axes, np.clip(unclamped, -gains.max_compliant_offset,
-                                                      gains.max_compliant_offset), 0.0)
+        bound = gains.max_compliant_offset
+        self.offset = np.where(position_axes, np.minimum(np.maximum(unclamped, -bound), bound),
+                               0.0)
         # At the offset limit the admittance stops there rather than pushing on.
         self.offset_velocity = np.where(position_axes & (self.offset == unclamped),
                                         admittance_velocity, 0.0)
-        reference_task = base_R_task.T @ reference.position
+        command_pose, jacobian = self.kinematics.frame_pose_and_jacobian(self.q_command,
+                                                                         self.frame)
         # Force axes ignore the reference (I - S): they move only as the force loop says,
         # from wherever the axis was when it became force-controlled.
-        if self.force_axis_position is None:
-            self.force_axis_position = base_R_task.T @ self.kinematics.frame_pose(
-                self.q_command, self.frame)[:3, 3]
+        if base_R_task is None:
+            reference_task = reference.position
+            if self.force_axis_position is None:
+                self.force_axis_position = command_pose[:3, 3].copy()
+        else:
+            reference_task = base_R_task.T @ reference.position
+            if self.force_axis_position is None:
+                self.force_axis_position = base_R_task.T @ command_pose[:3, 3]
         target_task = np.where(position_axes, reference_task + self.offset,
                                self.force_axis_position + force_velocity * dt)
-        self.force_axis_position = target_task.copy()
-        target = base_R_task @ target_task
-        command_pose = self.kinematics.frame_pose(self.q_command, self.frame)
-        feedforward = (np.zeros(3) if reference.velocity is None
-                       else base_R_task @ np.where(position_axes,
-                                                   base_R_task.T @ reference.velocity, 0.0))
+        self.force_axis_position = target_task
+        target = target_task if base_R_task is None else base_R_task @ target_task
+        if reference.velocity is None:
+            feedforward = 0.0
+        elif base_R_task is None:
+            feedforward = np.where(position_axes, reference.velocity, 0.0)
+        else:
+            feedforward = base_R_task @ np.where(position_axes, base_R_task.T @ reference.velocity,
+                                                 0.0)
         linear = feedforward + gains.position_gain * (target - command_pose[:3, 3])
         angular = gains.orientation_gain * pin.log3(reference.rotation @ command_pose[:3, :3].T)
-        speed = float(np.linalg.norm(linear))
-        speed_limited = speed > gains.max_linear_speed
+        speed = math.sqrt(float(linear @ linear))
+        speed_limited = speed > speed_limit
         if speed_limited:
-            linear *= gains.max_linear_speed / speed
-        spin = float(np.linalg.norm(angular))
+            linear *= speed_limit / speed
+        spin = math.sqrt(float(angular @ angular))
         if spin > gains.max_angular_speed:
             angular *= gains.max_angular_speed / spin
-        jacobian = self.kinematics.frame_jacobian(self.q_command, self.frame)
         twist = np.concatenate([linear, angular])
         joint_velocity = jacobian.T @ np.linalg.solve(
-            jacobian @ jacobian.T + gains.ik_damping ** 2 * np.eye(6), twist)
-        step = np.clip(joint_velocity * dt, -self.velocity_step, self.velocity_step)
-        self.q_command = np.clip(self.q_command + step, self.lower, self.upper)
+            jacobian @ jacobian.T + self._ik_damping_matrix, twist)
+        step = np.minimum(np.maximum(joint_velocity * dt, -self.velocity_step),
+                          self.velocity_step)
+        self.q_command = np.minimum(np.maximum(self.q_command + step, self.lower), self.upper)
         return CycleOutput(q_command=self.q_command.copy(), base_T_tool=base_T_tool,
                            correction=base_T_tool[:3, 3] - reference.position,
                            external_force=external[:3], compliant_offset=self.offset.copy(),

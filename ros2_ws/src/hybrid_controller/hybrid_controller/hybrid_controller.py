@@ -27,13 +27,14 @@ import re
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -70,21 +71,37 @@ class Inputs:
     reference_serial: int = 0
 
 
-@dataclass
 class LoopStatistics:
-    periods: list[float] = field(default_factory=list)
-    computes: list[float] = field(default_factory=list)
-    overruns: int = 0
-    cycles: int = 0
+    """The loop's timing over its last `WINDOW` cycles (60 s at 500 Hz).
+
+    Ring buffers the loop thread writes in place: the summary (every 0.5 s, on the executor
+    thread) is then two numpy percentiles, where turning lists of 30 000 floats into arrays
+    held the GIL, and so stalled the loop, for about 12 ms each time.
+    """
+
+    def __init__(self, window: int = WINDOW) -> None:
+        self.periods = np.full(window, np.nan)  # s between cycle starts
+        self.computes = np.full(window, np.nan)  # s from a cycle's start to its end
+        self.overran = np.zeros(window, dtype=bool)  # ended after its slot
+        self.cycles = 0
+
+    def record(self, period: float | None, compute: float, overran: bool) -> None:
+        index = self.cycles % len(self.computes)
+        self.periods[index] = np.nan if period is None else period
+        self.computes[index] = compute
+        self.overran[index] = overran
+        self.cycles += 1
 
     def summary(self, period: float) -> dict[str, float]:
-        """Figures over the last `WINDOW` cycles (60 s at 500 Hz)."""
-        periods = np.array(self.periods[-WINDOW:]) if self.periods else np.zeros(1)
-        computes = np.array(self.computes[-WINDOW:]) if self.computes else np.zeros(1)
+        count = min(self.cycles, len(self.computes))
+        periods = self.periods[:count][~np.isnan(self.periods[:count])]
+        computes = self.computes[:count]
+        if periods.size == 0:
+            periods = np.zeros(1)
         return {'rate_hz': float(1.0 / periods.mean()) if periods.mean() > 0 else 0.0,
                 'jitter_p99_ms': float(np.percentile(np.abs(periods - period), 99) * 1e3),
-                'overrun_fraction': self.overruns / max(self.cycles, 1),
-                'compute_median_ms': float(np.median(computes) * 1e3),
+                'overrun_fraction': float(self.overran[:count].mean()) if count else 0.0,
+                'compute_median_ms': float(np.median(computes) * 1e3) if count else 0.0,
                 'cycles': self.cycles}
 
 
@@ -115,16 +132,31 @@ class HybridControllerNode(Node):
         self.correction_publisher = self.create_publisher(Vector3Stamped, '~/correction',
                                                           STATE_PUBLISHER_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # The loop fills and publishes the same three messages every cycle (a message's
+        # construction costs more than its publication).
+        self._command_message = Float64MultiArray()
+        self._tool_pose_message = PoseStamped()
+        self._tool_pose_message.header.frame_id = self.base_frame
+        self._correction_message = Vector3Stamped()
+        self._correction_message.header.frame_id = self.base_frame
+        self._joint_order: tuple[list[str], list[int]] | None = None  # message names, indices
         self._lock = threading.Lock()
-        self._new_state = threading.Condition(self._lock)
         self._inputs = Inputs()
         # The sensor's noise (about 2 N here, 5 N on a UR10e) would put a single sample's
         # error into the bias: the tare averages the last TARE_SAMPLES readings.
         self._recent_wrenches: deque[np.ndarray] = deque(maxlen=TARE_SAMPLES)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state,
-                                 STATE_SUBSCRIBER_QOS)
-        self.create_subscription(WrenchStamped, self.config.wrench_topic, self._on_wrench,
-                                 STATE_SUBSCRIBER_QOS)
+        # The loop thread takes the two 500 Hz inputs itself, from subscriptions of a second
+        # node that no executor spins: delivered by this node's executor thread they cost
+        # 0.2 ms of GIL each (rclpy's wait-set bookkeeping), which the loop thread waited for.
+        # The executor is left with the reference, services, parameters and diagnostics.
+        # (The pattern of rclpy's own wait_for_message: a wait set and take_message.)
+        self._input_node = Node('hybrid_controller_loop', context=self.context,
+                                start_parameter_services=False)
+        self._joint_state_input = self._input_node.create_subscription(
+            JointState, '/joint_states', lambda _: None, STATE_SUBSCRIBER_QOS)
+        self._wrench_input = self._input_node.create_subscription(
+            WrenchStamped, self.config.wrench_topic, lambda _: None, STATE_SUBSCRIBER_QOS)
+        self._joint_state_wait = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
         if self.config.reference_type == 'trajectory':
             self.create_subscription(JointTrajectory, self.config.reference_topic,
                                      self._on_trajectory, LATCHED_QOS)
@@ -160,28 +192,60 @@ class HybridControllerNode(Node):
     def _loop_time(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9 if self.sim_time else time.monotonic()
 
-    def _on_joint_state(self, message: JointState) -> None:
+    def _take_newest(self, subscription) -> tuple[object, float] | None:
+        """The newest message waiting in a loop input and when it arrived (monotonic s)."""
+        newest = None
+        while True:  # depth 1: at most one is waiting
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type, False)
+            if taken is None:
+                break
+            newest = taken
+        if newest is None:
+            return None
+        message, info = newest
+        now, wall_now = time.monotonic(), time.time_ns()
+        received = info.get('received_timestamp') or wall_now  # the middleware's, wall clock
+        return message, now - max(wall_now - received, 0) * 1e-9
+
+    def _take_inputs(self) -> None:
+        joint_state = self._take_newest(self._joint_state_input)
+        if joint_state is not None:
+            self._read_joint_state(*joint_state)
+        wrench = self._take_newest(self._wrench_input)
+        if wrench is not None:
+            self._read_wrench(*wrench)
+
+    def _wait_for_joint_state(self, timeout: float) -> bool:
+        """Block until a joint state is waiting (lockstep), at most `timeout` s."""
+        wait_set = self._joint_state_wait
+        with self._joint_state_input.handle:
+            wait_set.clear_entities()
+            wait_set.add_subscription(self._joint_state_input.handle)
+            wait_set.wait(int(timeout * 1e9))
+            return bool(wait_set.get_ready_entities('subscription'))
+
+    def _read_joint_state(self, message: JointState, arrival: float) -> None:
         problem, q = None, None
         try:
-            order = [list(message.name).index(name) for name in self.joint_names]
-            q = np.array([message.position[index] for index in order], dtype=float)
+            names = message.name
+            if self._joint_order is None or self._joint_order[0] != names:
+                self._joint_order = (names, [names.index(name) for name in self.joint_names])
+            q = np.asarray(message.position, dtype=float)[self._joint_order[1]]
             problem = vector_problem('joint state', q, len(self.joint_names))
         except (ValueError, IndexError):
             problem = f'joint state lacks the robot joints {list(self.joint_names)}'
-        stamp = (time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time
-                 else time.monotonic())
-        with self._new_state:
+        stamp = time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time else arrival
+        with self._lock:
             self._inputs.q_problem = problem
             if problem is None:
                 self._inputs.q, self._inputs.q_time = q, stamp
-            self._new_state.notify()
 
-    def _on_wrench(self, message: WrenchStamped) -> None:
+    def _read_wrench(self, message: WrenchStamped, arrival: float) -> None:
         f, t = message.wrench.force, message.wrench.torque
         wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
         problem = vector_problem('wrench', wrench, 6)
-        stamp = (time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time
-                 else time.monotonic())
+        stamp = time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time else arrival
         with self._lock:
             self._inputs.wrench_problem = problem
             if problem is None:
@@ -308,6 +372,7 @@ class HybridControllerNode(Node):
         self._previous_reference = None
 
     def _cycle(self, now: float) -> None:
+        self._take_inputs()
         with self._lock:
             inputs = Inputs(**vars(self._inputs))
             requests, self._requests = self._requests, []
@@ -317,11 +382,12 @@ class HybridControllerNode(Node):
                                               inputs.wrench_time, self.config.require_wrench))
         self._cycle_count += 1
         publish_state = self._cycle_count % self.config.state_divider == 0
+        stamp = self.get_clock().now().to_msg() if publish_state else None
         # The measured tool pose, once per cycle: published, checked and used by the law.
         base_T_tool = (self.kinematics.frame_pose(inputs.q)
                        if inputs.q is not None and inputs.q_problem is None else None)
         if publish_state and base_T_tool is not None:
-            self._publish_tool_pose(base_T_tool)
+            self._publish_tool_pose(base_T_tool, stamp)
         self._input_fault = fault
         if fault:
             self._hold(fault, latched=False)
@@ -355,7 +421,7 @@ class HybridControllerNode(Node):
             force_setpoint=self.config.force_setpoint), base_T_tool)
         self._send(out.q_command)
         if publish_state:
-            self._publish_correction(out.correction)
+            self._publish_correction(out.correction, stamp)
         self._previous_reference = sample.position
         self._reference_time += self.period
         self._state = 'at the reference end' if sample.finished else 'following'
@@ -378,20 +444,19 @@ class HybridControllerNode(Node):
             self._send(self.law.q_command)  # stay where the arm was commanded to be
 
     def _send(self, q: np.ndarray) -> None:
-        self.command_publisher.publish(Float64MultiArray(data=[float(v) for v in q]))
+        self._command_message.data = q.tolist()
+        self.command_publisher.publish(self._command_message)
 
-    def _publish_tool_pose(self, base_T_tool: np.ndarray) -> None:
-        message = PoseStamped()
-        message.header.frame_id = self.base_frame
-        message.header.stamp = self.get_clock().now().to_msg()
-        message.pose = matrix_to_pose(base_T_tool)
+    def _publish_tool_pose(self, base_T_tool: np.ndarray, stamp) -> None:
+        message = self._tool_pose_message
+        message.header.stamp = stamp
+        matrix_to_pose(base_T_tool, message.pose)
         self.tool_pose_publisher.publish(message)
 
-    def _publish_correction(self, correction: np.ndarray) -> None:
-        message = Vector3Stamped()
-        message.header.frame_id = self.base_frame
-        message.header.stamp = self.get_clock().now().to_msg()
-        message.vector.x, message.vector.y, message.vector.z = map(float, correction)
+    def _publish_correction(self, correction: np.ndarray, stamp) -> None:
+        message = self._correction_message
+        message.header.stamp = stamp
+        message.vector.x, message.vector.y, message.vector.z = correction.tolist()
         self.correction_publisher.publish(message)
 
     def _run(self) -> None:
@@ -400,11 +465,12 @@ class HybridControllerNode(Node):
         next_tick = time.monotonic()
         while not self._stop.is_set() and self.context.ok():
             if self.sim_time:
-                with self._new_state:
-                    # One cycle per new joint state: lockstep with the simulator's steps.
-                    stamp = self._inputs.q_time
-                    self._new_state.wait_for(lambda: self._inputs.q_time != stamp
-                                             or self._stop.is_set(), timeout=0.5)
+                # One cycle per new joint state: lockstep with the simulator's steps (after
+                # 0.5 s without one the cycle runs anyway, and holds on the stale state).
+                waited_until = time.monotonic() + 0.5
+                while not self._stop.is_set() and time.monotonic() < waited_until:
+                    if self._wait_for_joint_state(0.05):
+                        break
                 now = self._loop_time()
             else:
                 delay = next_tick - time.monotonic()
@@ -412,8 +478,7 @@ class HybridControllerNode(Node):
                     time.sleep(delay)
                 now = time.monotonic()
             started = time.monotonic()
-            if last is not None:
-                statistics.periods.append(started - last)
+            period = None if last is None else started - last
             last = started
             if not self.context.ok():
                 break  # shutting down: nothing may be published any more
@@ -426,17 +491,14 @@ class HybridControllerNode(Node):
                 self._following = None
                 self._latched_fault = f'control cycle failed: {error!r}'
                 self._state = f'holding: {self._latched_fault}'
-            compute = time.monotonic() - started
-            statistics.computes.append(compute)
-            statistics.cycles += 1
-            if len(statistics.periods) > 2 * WINDOW:
-                del statistics.periods[:WINDOW], statistics.computes[:WINDOW]
+            ended = time.monotonic()
+            overran = False
             if not self.sim_time:
                 next_tick += self.period
-                if time.monotonic() > next_tick:
-                    statistics.overruns += 1
-                    if time.monotonic() - next_tick > 0.1:
-                        next_tick = time.monotonic()  # far behind: resync, no burst
+                overran = ended > next_tick
+                if ended - next_tick > 0.1:
+                    next_tick = ended  # far behind: resync, no burst
+            statistics.record(period, ended - started, overran)
 
     def _publish_diagnostics(self) -> None:
         summary = self._statistics.summary(self.period)
@@ -454,9 +516,8 @@ class HybridControllerNode(Node):
 
     def destroy_node(self) -> None:
         self._stop.set()
-        with self._new_state:
-            self._new_state.notify_all()
         self._thread.join(timeout=1.0)
+        self._input_node.destroy_node()
         super().destroy_node()
 
 

@@ -8,10 +8,11 @@ orientations by slerp, holds the ends, and gives the feedforward velocity.
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+import pinocchio as pin
 
 from belt_description.joint_path import JointPath
 from belt_description.kinematics import Kinematics
@@ -42,9 +43,16 @@ class ToolReference:
             raise ValueError('reference holds NaN or infinite values')
         if abs(times[0]) > 1e-9 or np.any(np.diff(times) <= 0.0):
             raise ValueError('reference times must start at 0 and strictly increase')
-        self.times, self.positions = times, positions
-        self._rotations = Rotation.from_matrix(rotations)
-        self._slerp = Slerp(times, self._rotations) if len(times) > 1 else None
+        self.times, self.positions, self.rotations = times, positions, rotations
+        # The controller samples every 2 ms: what each segment needs (the rotation vector
+        # from one pose to the next, as scipy's Slerp keeps it, and the velocity) is
+        # computed once, so a sample is a bisection and one exp3 (a Slerp call costs 0.2 ms).
+        self._time_list = times.tolist()
+        self._steps = np.diff(positions, axis=0)
+        self._durations = np.diff(times)
+        self._velocities = self._steps / self._durations[:, None]
+        self._rotation_steps = np.array([pin.log3(a.T @ b)
+                                         for a, b in zip(rotations[:-1], rotations[1:])])
 
     @property
     def duration(self) -> float:
@@ -63,16 +71,16 @@ class ToolReference:
                    base_T_tool[:, :3, :3])
 
     def sample(self, t: float) -> ReferenceSample:
-        t_clamped = float(np.clip(t, 0.0, self.times[-1]))
-        position = np.array([np.interp(t_clamped, self.times, axis)
-                             for axis in self.positions.T])
-        if self._slerp is None:
-            return ReferenceSample(position, self._rotations[0].as_matrix(), np.zeros(3),
-                                   True)
-        index = int(np.clip(np.searchsorted(self.times, t_clamped, side='right') - 1, 0,
-                            len(self.times) - 2))
-        inside = 0.0 <= t < self.times[-1]
-        velocity = ((self.positions[index + 1] - self.positions[index])
-                    / (self.times[index + 1] - self.times[index])) if inside else np.zeros(3)
-        return ReferenceSample(position, self._slerp([t_clamped])[0].as_matrix(), velocity,
-                               t >= self.times[-1])
+        """Linear in position, slerp in orientation (R_i exp(s log(R_i^T R_i+1)))."""
+        end = self._time_list[-1]
+        finished = t >= end
+        if len(self._time_list) == 1:
+            return ReferenceSample(self.positions[0].copy(), self.rotations[0].copy(),
+                                   np.zeros(3), True)
+        t_clamped = min(max(float(t), 0.0), end)
+        index = min(bisect_right(self._time_list, t_clamped) - 1, len(self._time_list) - 2)
+        s = (t_clamped - self._time_list[index]) / self._durations[index]
+        position = self.positions[index] + s * self._steps[index]
+        rotation = self.rotations[index] @ pin.exp3(s * self._rotation_steps[index])
+        velocity = (self._velocities[index].copy() if 0.0 <= t < end else np.zeros(3))
+        return ReferenceSample(position, rotation, velocity, finished)
