@@ -1,19 +1,25 @@
 """Controller loop timing: 60 s of the real `hybrid_controller` following a path on the sim.
 
     python bench/controller.py --json out/bench/controller.json [--seconds 60]
+        [--realtime-priority 80]
 
 Starts the simulator (real time, 500 Hz, belt off), the recorder (recording the episode)
 and the controller as separate processes, gives the controller a slow reference to follow for the
 whole run, and reads the loop figures the controller reports on /diagnostics (last 60 s):
 p99 of |period - 2 ms|, the fraction of cycles that overran their slot, the median compute
-time of a cycle. The baseline, in the same run, is a 500 Hz rclpy executor timer in its own
-process (bench/timer_loop.py): the period jitter a timer-driven loop would have.
+time of a cycle (its wall time from the end of its sleep to the end of its work, inputs
+taken and outputs published). The baseline, in the same run, is a 500 Hz rclpy executor
+timer in its own process (bench/timer_loop.py), at the controller's scheduling priority:
+the period jitter a timer-driven loop would have on equal terms. `--realtime-priority`
+sets the controller's `loop.realtime_priority` (default: its configured 80; 0 = normal
+scheduling for both).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -31,6 +37,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from belt_description.process_graph import NodeProcess
 from belt_description.robot import load_robot_config
 from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS
+from hybrid_controller.controller_config import load_controller_config
 
 HERE = Path(__file__).resolve().parent
 
@@ -51,14 +58,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', type=Path, required=True)
     parser.add_argument('--seconds', type=float, default=60.0)
+    parser.add_argument('--realtime-priority', type=int,
+                        default=load_controller_config().realtime_priority)
     args = parser.parse_args(argv)
     scratch = Path(tempfile.mkdtemp(prefix='bench_controller_'))
+    load_before = os.getloadavg()[0]
     # The belt stays off: this measures the loop's timing, and the slow back-and-forth
     # reference is no belt task (with the belt it would stretch it beyond the force limit).
     nodes = [NodeProcess('sim_bridge', 'sim', {'with_belt': False}, log_path=scratch / 'sim.log'),
              NodeProcess('demo_recorder', 'recorder', {'output_dir': str(scratch / 'bags')},
                          log_path=scratch / 'recorder.log'),
              NodeProcess('hybrid_controller', 'hybrid_controller',
+                         {'loop.realtime_priority': args.realtime_priority},
                          log_path=scratch / 'controller.log')]
     rclpy.init()
     node = rclpy.create_node('bench_controller')
@@ -83,7 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.spin_until_future_complete(node, future, timeout_sec=20.0)
         reference.publish(slow_reference(args.seconds + 10.0))
         baseline = subprocess.Popen([sys.executable, str(HERE / 'timer_loop.py'), '--seconds',
-                                     str(args.seconds), '--json', str(baseline_json)])
+                                     str(args.seconds), '--json', str(baseline_json),
+                                     '--realtime-priority', str(args.realtime_priority)])
         print(f'[bench] following for {args.seconds:.0f} s with the sim and the recorder '
               f'running', file=sys.stderr, flush=True)
         end = time.monotonic() + args.seconds
@@ -110,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
         'controller_state': status.message,
         'cycles': int(float(values['cycles'])),
         'baseline_overrun_fraction': timer['overrun_fraction'],
+        'realtime_priority': args.realtime_priority,
+        'baseline_realtime_priority': timer['realtime_priority'],
+        'load_average_before_after': [load_before, os.getloadavg()[0]],
         'seconds': args.seconds,
     }
     args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -50,6 +50,7 @@ class Kinematics:
             # The UR chain is serial, so Pinocchio's order must be the driver's order.
             raise ValueError(f'URDF joint order {model_joints} differs from the configured '
                              f'driver order {self.config.joint_names}')
+        self._frame_ids: dict[str, int] = {}
         self.lower = self.config.planning_limits.lower
         self.upper = self.config.planning_limits.upper
 
@@ -58,9 +59,12 @@ class Kinematics:
         return self.model.nq
 
     def frame_id(self, frame: str) -> int:
-        if not self.model.existFrame(frame):
-            raise ValueError(f'unknown frame {frame!r}')
-        return self.model.getFrameId(frame)
+        frame_id = self._frame_ids.get(frame)
+        if frame_id is None:  # looked up once per name: 500 Hz loops ask every cycle
+            if not self.model.existFrame(frame):
+                raise ValueError(f'unknown frame {frame!r}')
+            frame_id = self._frame_ids[frame] = self.model.getFrameId(frame)
+        return frame_id
 
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)

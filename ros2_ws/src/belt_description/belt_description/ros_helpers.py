@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 import sys
 import time
 from typing import Any, Callable, Mapping
@@ -45,6 +46,21 @@ def message_class(type_name: str) -> type:
     """The Python class of a ROS message type named like 'sensor_msgs/msg/JointState'."""
     package, kind, name = type_name.split('/')
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def request_realtime_priority(priority: int) -> str | None:
+    """Run the calling thread under SCHED_FIFO at `priority` (Linux); why not, if refused.
+
+    A control loop on a loaded machine otherwise waits for a core behind every runnable
+    thread of every process when its sleep ends. 0 keeps normal scheduling.
+    """
+    if priority <= 0:
+        return None
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))  # 0: this thread
+    except (AttributeError, OSError) as error:
+        return f'no SCHED_FIFO priority {priority} ({error}): normal scheduling'
+    return None
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,

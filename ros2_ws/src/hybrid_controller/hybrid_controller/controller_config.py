@@ -16,6 +16,8 @@ from hybrid_controller.safety import SafetyLimits
 REFERENCE_TYPES = ('trajectory', 'path')
 SETTINGS: dict[str, Setting] = {
     'loop.rate_hz': Setting('float', 50.0, 1000.0, 'control loop rate (Hz)', read_only=True),
+    'loop.realtime_priority': Setting('int', 0, 98, 'SCHED_FIFO priority of the loop thread '
+                                      '(0: normal scheduling)', read_only=True),
     'loop.state_divider': Setting('int', 1, 100, 'publish tool pose and correction every '
                                   'Nth cycle'),
     'loop.auto_start': Setting('bool', description='follow each new reference on arrival'),
@@ -52,6 +54,7 @@ SETTINGS: dict[str, Setting] = {
 @dataclass(frozen=True)
 class ControllerConfig:
     rate_hz: float
+    realtime_priority: int        # SCHED_FIFO priority of the loop thread, 0 = none
     state_divider: int
     auto_start: bool
     require_wrench: bool
@@ -103,7 +106,8 @@ def build_config(values: dict[str, Any], source: str = 'controller settings'
     except ValueError as error:
         raise ConfigError(source, 'gains', str(error)) from error
     return ControllerConfig(
-        rate_hz=values['loop.rate_hz'], state_divider=values['loop.state_divider'],
+        rate_hz=values['loop.rate_hz'], realtime_priority=values['loop.realtime_priority'],
+        state_divider=values['loop.state_divider'],
         auto_start=values['loop.auto_start'],
         require_wrench=values['loop.require_wrench'], tare_on_start=values['loop.tare_on_start'],
         reference_topic=values['topics.reference'],

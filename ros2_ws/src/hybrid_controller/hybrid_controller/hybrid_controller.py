@@ -1,11 +1,15 @@
 """Node `hybrid_controller`: the 500 Hz hybrid position/force controller.
 
 A dedicated thread runs the control law (`control_law.py`) on a monotonic-clock schedule
-(never an executor timer): each cycle it reads the newest `/joint_states` and wrist
-wrench, samples the reference, checks safety (`safety.py`) and sends joint position
-targets to the UR ROS 2 driver's `/forward_position_controller/commands`. With
-`use_sim_time` it steps once per new `/joint_states` instead, so in the simulator's fast
-mode it runs in lockstep with the physics, at whatever speed the machine allows.
+(never an executor timer), under SCHED_FIFO (`loop.realtime_priority`) where allowed:
+each cycle it takes the newest `/joint_states` and wrist wrench itself (from
+subscriptions of a second node, `hybrid_controller_loop`, that no executor spins),
+samples the reference, checks safety (`safety.py`) and sends joint position targets to
+the UR ROS 2 driver's `/forward_position_controller/commands`; a second thread, just
+below it in priority, publishes the tool pose and correction it queues. The node's
+executor keeps the reference, services, parameters and diagnostics. With `use_sim_time`
+the loop steps once per new `/joint_states` instead, so in the simulator's fast mode it
+runs in lockstep with the physics, at whatever speed the machine allows.
 
 Reference: the newest message on `topics.reference`, a `trajectory_msgs/JointTrajectory`
 or (`topics.reference_type: path`) a `nav_msgs/Path` with poses stamped at their times.
@@ -23,6 +27,7 @@ reference jump stays held until `~/start` or `~/hold false`.
 
 from __future__ import annotations
 
+import gc
 import re
 import threading
 import time
@@ -46,7 +51,8 @@ from belt_description.messages import (joint_path_from_message, matrix_to_pose, 
                                        time_to_nanoseconds)
 from belt_description.ros_helpers import (COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS,
                                           STATE_SUBSCRIBER_QOS, current_settings,
-                                          declare_settings, run_node)
+                                          declare_settings, request_realtime_priority,
+                                          run_node)
 from hybrid_controller.control_law import HybridControlLaw, Reference
 from hybrid_controller.controller_config import (SETTINGS, ControllerConfig, build_config,
                                                  default_config_path, read_settings)
@@ -56,6 +62,7 @@ from hybrid_controller.safety import SafetyMonitor, vector_problem
 COMMAND_TOPIC = '/forward_position_controller/commands'
 WINDOW = 30000  # cycles the loop figures on /diagnostics cover
 TARE_SAMPLES = 250  # 0.5 s of wrench readings at 500 Hz
+STATE_QUEUE = 1000  # tool poses and corrections waiting for their thread (1 s at 500 Hz)
 
 
 @dataclass
@@ -140,6 +147,11 @@ class HybridControllerNode(Node):
         self._correction_message = Vector3Stamped()
         self._correction_message.header.frame_id = self.base_frame
         self._joint_order: tuple[list[str], list[int]] | None = None  # message names, indices
+        # Tool pose and correction go out from a thread of their own (the idea of
+        # ros2_control's realtime publisher): in the running graph each publication costs
+        # about 80 us, so the loop only queues what it measured and publishes the command.
+        self._state_queue: deque[tuple[str, object, np.ndarray]] = deque(maxlen=STATE_QUEUE)
+        self._state_ready = threading.Event()
         self._lock = threading.Lock()
         self._inputs = Inputs()
         # The sensor's noise (about 2 N here, 5 N on a UR10e) would put a single sample's
@@ -184,7 +196,10 @@ class HybridControllerNode(Node):
         self._cycle_count = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='control_loop', daemon=True)
+        self._state_thread = threading.Thread(target=self._publish_states,
+                                              name='state_publisher', daemon=True)
         self._thread.start()
+        self._state_thread.start()
         self.create_timer(0.5, self._publish_diagnostics)
 
     # --- inputs -------------------------------------------------------------------------
@@ -382,12 +397,12 @@ class HybridControllerNode(Node):
                                               inputs.wrench_time, self.config.require_wrench))
         self._cycle_count += 1
         publish_state = self._cycle_count % self.config.state_divider == 0
-        stamp = self.get_clock().now().to_msg() if publish_state else None
+        stamp = self.get_clock().now() if publish_state else None
         # The measured tool pose, once per cycle: published, checked and used by the law.
         base_T_tool = (self.kinematics.frame_pose(inputs.q)
                        if inputs.q is not None and inputs.q_problem is None else None)
         if publish_state and base_T_tool is not None:
-            self._publish_tool_pose(base_T_tool, stamp)
+            self._state_queue.append(('tool_pose', stamp, base_T_tool))
         self._input_fault = fault
         if fault:
             self._hold(fault, latched=False)
@@ -421,7 +436,7 @@ class HybridControllerNode(Node):
             force_setpoint=self.config.force_setpoint), base_T_tool)
         self._send(out.q_command)
         if publish_state:
-            self._publish_correction(out.correction, stamp)
+            self._state_queue.append(('correction', stamp, out.correction))
         self._previous_reference = sample.position
         self._reference_time += self.period
         self._state = 'at the reference end' if sample.finished else 'following'
@@ -447,19 +462,38 @@ class HybridControllerNode(Node):
         self._command_message.data = q.tolist()
         self.command_publisher.publish(self._command_message)
 
-    def _publish_tool_pose(self, base_T_tool: np.ndarray, stamp) -> None:
-        message = self._tool_pose_message
-        message.header.stamp = stamp
-        matrix_to_pose(base_T_tool, message.pose)
-        self.tool_pose_publisher.publish(message)
-
-    def _publish_correction(self, correction: np.ndarray, stamp) -> None:
-        message = self._correction_message
-        message.header.stamp = stamp
-        message.vector.x, message.vector.y, message.vector.z = correction.tolist()
-        self.correction_publisher.publish(message)
+    def _publish_states(self) -> None:
+        """The state publisher thread: the queued tool poses and corrections, in order."""
+        # Just below the loop: above every normal thread (which could keep it from running
+        # while it holds the GIL the loop needs), never ahead of the loop itself.
+        request_realtime_priority(self.config.realtime_priority - 1)
+        pose, correction = self._tool_pose_message, self._correction_message
+        while not self._stop.is_set():
+            self._state_ready.wait(0.1)
+            self._state_ready.clear()
+            while self._state_queue and self.context.ok():
+                kind, stamp, value = self._state_queue.popleft()
+                try:
+                    if kind == 'tool_pose':
+                        pose.header.stamp = stamp.to_msg()
+                        matrix_to_pose(value, pose.pose)
+                        self.tool_pose_publisher.publish(pose)
+                    else:
+                        correction.header.stamp = stamp.to_msg()
+                        correction.vector.x, correction.vector.y, correction.vector.z = \
+                            value.tolist()
+                        self.correction_publisher.publish(correction)
+                except Exception as error:  # noqa: BLE001 - shutting down, or a real fault
+                    if self.context.ok():
+                        self.get_logger().error(f'publishing {kind} failed: {error!r}')
 
     def _run(self) -> None:
+        refused = request_realtime_priority(self.config.realtime_priority)
+        if refused:
+            self.get_logger().warn(f'control loop: {refused}')
+        # The modules and the node are built: move their objects out of the garbage
+        # collector's view, or a full collection in the loop would walk all of them (40 ms).
+        gc.freeze()
         statistics = self._statistics
         last = None
         next_tick = time.monotonic()
@@ -491,6 +525,8 @@ class HybridControllerNode(Node):
                 self._following = None
                 self._latched_fault = f'control cycle failed: {error!r}'
                 self._state = f'holding: {self._latched_fault}'
+            if self._state_queue:
+                self._state_ready.set()  # wake the state publisher, once per cycle
             ended = time.monotonic()
             overran = False
             if not self.sim_time:
@@ -516,7 +552,9 @@ class HybridControllerNode(Node):
 
     def destroy_node(self) -> None:
         self._stop.set()
+        self._state_ready.set()
         self._thread.join(timeout=1.0)
+        self._state_thread.join(timeout=1.0)
         self._input_node.destroy_node()
         super().destroy_node()
 
