@@ -121,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         'baseline_timer_jitter_p99_ms': timer['jitter_p99_ms'],
         'controller_state': status.message,
         'cycles': int(float(values['cycles'])),
+        'rate_hz': float(values['rate_hz']),  # below 500 by the slots skipped after overruns
         'baseline_overrun_fraction': timer['overrun_fraction'],
         'realtime_priority': args.realtime_priority,
         'baseline_realtime_priority': timer['realtime_priority'],

@@ -28,6 +28,7 @@ reference jump stays held until `~/start` or `~/hold false`.
 from __future__ import annotations
 
 import gc
+import math
 import re
 import threading
 import time
@@ -532,8 +533,11 @@ class HybridControllerNode(Node):
             if not self.sim_time:
                 next_tick += self.period
                 overran = ended > next_tick
-                if ended - next_tick > 0.1:
-                    next_tick = ended  # far behind: resync, no burst
+                if overran:
+                    # Skip the slot that has begun rather than start it late: caught up in
+                    # a burst, a SCHED_FIFO loop that falls behind would hold a core
+                    # against every other process.
+                    next_tick += math.ceil((ended - next_tick) / self.period) * self.period
             statistics.record(period, ended - started, overran)
 
     def _publish_diagnostics(self) -> None:
