@@ -11,8 +11,8 @@ time of a cycle (its wall time from the end of its sleep to the end of its work,
 taken and outputs published). The baseline, in the same run, is a 500 Hz rclpy executor
 timer in its own process (bench/timer_loop.py), at the controller's scheduling priority:
 the period jitter a timer-driven loop would have on equal terms. `--realtime-priority`
-sets the controller's `loop.realtime_priority` (default: its configured 80; 0 = normal
-scheduling for both).
+sets the controller's `loop.realtime_priority` (default here 80, SCHED_FIFO; the node's
+own default is 0; 0 = normal scheduling for both).
 """
 
 from __future__ import annotations
@@ -37,9 +37,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from belt_description.process_graph import NodeProcess
 from belt_description.robot import load_robot_config
 from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS
-from hybrid_controller.controller_config import load_controller_config
 
 HERE = Path(__file__).resolve().parent
+REALTIME_PRIORITY = 80  # SCHED_FIFO for the loop (the node's default is 0, normal scheduling)
 
 
 def slow_reference(seconds: float) -> JointTrajectory:
@@ -58,8 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', type=Path, required=True)
     parser.add_argument('--seconds', type=float, default=60.0)
-    parser.add_argument('--realtime-priority', type=int,
-                        default=load_controller_config().realtime_priority)
+    parser.add_argument('--realtime-priority', type=int, default=REALTIME_PRIORITY)
     args = parser.parse_args(argv)
     scratch = Path(tempfile.mkdtemp(prefix='bench_controller_'))
     load_before = os.getloadavg()[0]

@@ -2,9 +2,10 @@
 # declared with the range in hybrid_controller/controller_config.py.
 loop:
   rate_hz: 500.0                 # the UR e-Series real-time interface rate
-  realtime_priority: 80          # SCHED_FIFO priority of the loop thread (0: normal); without
-                                 # the privilege (CAP_SYS_NICE / rtprio limit) it warns and
-                                 # runs at normal priority
+  realtime_priority: 0           # SCHED_FIFO priority of the loop thread, 0 = normal (80 meets
+                                 # the overrun target, docs/BENCHMARKS.md, but at 80 the sim
+                                 # cell's force-contact test fails: docs/HYBRID_CONTROLLER.md);
+                                 # without the privilege it warns and runs at normal priority
   state_divider: 1               # tool pose and correction every Nth cycle (1: 500 Hz)
   auto_start: true               # follow each new reference as it arrives
   require_wrench: true           # hold while the wrist wrench is missing or stale
