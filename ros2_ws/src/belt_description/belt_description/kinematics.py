@@ -50,6 +50,7 @@ class Kinematics:
             # The UR chain is serial, so Pinocchio's order must be the driver's order.
             raise ValueError(f'URDF joint order {model_joints} differs from the configured '
                              f'driver order {self.config.joint_names}')
+        self._frame_ids: dict[str, int] = {}
         self.lower = self.config.planning_limits.lower
         self.upper = self.config.planning_limits.upper
 
@@ -58,9 +59,12 @@ class Kinematics:
         return self.model.nq
 
     def frame_id(self, frame: str) -> int:
-        if not self.model.existFrame(frame):
-            raise ValueError(f'unknown frame {frame!r}')
-        return self.model.getFrameId(frame)
+        frame_id = self._frame_ids.get(frame)
+        if frame_id is None:  # looked up once per name: 500 Hz loops ask every cycle
+            if not self.model.existFrame(frame):
+                raise ValueError(f'unknown frame {frame!r}')
+            frame_id = self._frame_ids[frame] = self.model.getFrameId(frame)
+        return frame_id
 
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
@@ -81,6 +85,15 @@ class Kinematics:
         frame_id = self.frame_id(frame or self.config.gripper_frame)
         return pin.computeFrameJacobian(self.model, self.data, self.check_configuration(q),
                                         frame_id, pin.LOCAL_WORLD_ALIGNED)
+
+    def frame_pose_and_jacobian(self, q: np.ndarray, frame: str | None = None
+                                ) -> tuple[np.ndarray, np.ndarray]:
+        """`frame_pose` and `frame_jacobian` at q from one kinematics pass (500 Hz loops)."""
+        frame_id = self.frame_id(frame or self.config.gripper_frame)
+        jacobian = pin.computeFrameJacobian(self.model, self.data, self.check_configuration(q),
+                                            frame_id, pin.LOCAL_WORLD_ALIGNED)
+        # computeFrameJacobian places the frame on its way (data.oMf).
+        return self.data.oMf[frame_id].homogeneous, jacobian
 
     def solve_ik(self, base_T_target: np.ndarray, q_seed: np.ndarray,
                  frame: str | None = None, options: IkOptions = IkOptions()) -> IkResult:
