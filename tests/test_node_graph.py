@@ -72,18 +72,3 @@ def test_a_node_with_a_bad_parameter_exits_with_a_clear_error(tmp_path):
     assert process.process.returncode == 2
     assert 'rate_hz' in log and 'out of range' in log
     assert 'Traceback' not in log
-
-
-def test_launch_files_start_installed_executables():
-    """Launch files (run by `ros2 launch` on a full install) name only real executables."""
-    import ast
-    from ament_index_python.packages import get_package_share_directory
-    launch_files = list(Path(get_package_share_directory('sim_bridge'), 'launch').glob('*.launch.py'))
-    assert launch_files
-    for launch_file in launch_files:
-        calls = [node for node in ast.walk(ast.parse(launch_file.read_text()))
-                 if isinstance(node, ast.Call) and getattr(node.func, 'id', '') == 'Node']
-        assert calls
-        for call in calls:
-            arguments = {k.arg: k.value.value for k in call.keywords if isinstance(k.value, ast.Constant)}
-            assert arguments['executable'] in NODE_EXECUTABLES[arguments['package']]

@@ -15,6 +15,9 @@ topics:
   reference_type: trajectory        # trajectory (JointTrajectory) or path (nav_msgs/Path,
                                     # poses stamped at their times)
   wrench: /force_torque_sensor_broadcaster/wrench
+  guidance: none                    # a hand-guiding handle's own force sensor (WrenchStamped,
+                                    # base_link or tool0 frame): the admittance then acts on the
+                                    # person's push alone, the wrist still on force axes and safety
 task:                            # task frame = base frame; per axis x, y, z
   selection: [1, 1, 1]           # 1 position-controlled (with admittance), 0 force-controlled
   force_setpoint: [0.0, 0.0, 0.0]  # N, on the force axes

@@ -188,10 +188,13 @@ class HybridControlLaw:
         return self.compensated_wrench(self.filtered_wrench, base_R_tool)
 
     def step(self, q_measured: np.ndarray, wrench_tool: np.ndarray | None,
-             reference: Reference, base_T_tool: np.ndarray | None = None) -> CycleOutput:
+             reference: Reference, base_T_tool: np.ndarray | None = None,
+             guidance_force: np.ndarray | None = None) -> CycleOutput:
         """One cycle; without a wrench (None) the law only tracks the reference.
 
         `base_T_tool`: the measured tool pose, if the caller has computed it already.
+        `guidance_force`: a guidance handle's reading (base frame, N): the admittance then
+        yields to it alone, while the force axes keep regulating the wrist's force.
         """
         if self.q_command is None:
             raise RuntimeError('reset() the law from the measured joints before stepping')
@@ -209,7 +212,11 @@ class HybridControlLaw:
         # norms; the cycle runs 500 times a second next to the node's executor.)
         position_axes, force_axes = self._position_axes, self._force_axes
         # Admittance on the position axes (semi-implicit Euler, stable for these gains).
-        acceleration = (force_task - gains.damping * self.offset_velocity
+        pushed = force_task
+        if guidance_force is not None:
+            pushed = (guidance_force if base_R_task is None
+                      else base_R_task.T @ np.asarray(guidance_force, dtype=float))
+        acceleration = (pushed - gains.damping * self.offset_velocity
                         - gains.stiffness * self.offset) / gains.mass
         admittance_velocity = self.offset_velocity + acceleration * dt
         # PI force regulation on the force axes.

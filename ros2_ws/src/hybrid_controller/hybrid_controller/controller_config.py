@@ -27,6 +27,8 @@ SETTINGS: dict[str, Setting] = {
     'topics.reference_type': Setting('str', description='trajectory (JointTrajectory) or path '
                                      '(nav_msgs/Path)', read_only=True),
     'topics.wrench': Setting('str', description='wrist WrenchStamped topic', read_only=True),
+    'topics.guidance': Setting('str', description="guidance handle WrenchStamped topic the "
+                               "admittance acts on ('none': the wrist wrench)", read_only=True),
     'task.selection': Setting('int[3]', 0, 1, '1 = position axis, 0 = force axis (x, y, z)'),
     'task.force_setpoint': Setting('float[3]', -200.0, 200.0, 'N on the force axes'),
     'admittance.mass': Setting('float[3]', 0.01, 1000.0, 'kg'),
@@ -62,6 +64,7 @@ class ControllerConfig:
     reference_topic: str
     reference_type: str           # 'trajectory' or 'path'
     wrench_topic: str
+    guidance_topic: str | None    # None: the admittance acts on the wrist wrench
     force_setpoint: np.ndarray
     gains: ControlGains
     payload: Payload
@@ -113,6 +116,8 @@ def build_config(values: dict[str, Any], source: str = 'controller settings'
         reference_topic=values['topics.reference'],
         reference_type=values['topics.reference_type'],
         wrench_topic=values['topics.wrench'],
+        guidance_topic=(None if values['topics.guidance'] == 'none'
+                        else values['topics.guidance']),
         force_setpoint=np.array(values['task.force_setpoint']), gains=gains,
         payload=Payload(mass=values['sensor.payload_mass'],
                         center_of_mass=np.array(values['sensor.payload_com'])),

@@ -76,6 +76,9 @@ class Inputs:
     wrench: np.ndarray | None = None
     wrench_time: float | None = None
     wrench_problem: str | None = None
+    guidance: np.ndarray | None = None     # (3,) base frame N, the guidance handle's force
+    guidance_time: float | None = None
+    guidance_frame: str = ''
     reference: ToolReference | None = None
     reference_serial: int = 0
 
@@ -170,6 +173,10 @@ class HybridControllerNode(Node):
             JointState, '/joint_states', lambda _: None, STATE_SUBSCRIBER_QOS)
         self._wrench_input = self._input_node.create_subscription(
             WrenchStamped, self.config.wrench_topic, lambda _: None, STATE_SUBSCRIBER_QOS)
+        self._guidance_input = (None if self.config.guidance_topic is None else
+                                self._input_node.create_subscription(
+                                    WrenchStamped, self.config.guidance_topic, lambda _: None,
+                                    STATE_SUBSCRIBER_QOS))
         self._joint_state_wait = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
         if self.config.reference_type == 'trajectory':
             self.create_subscription(JointTrajectory, self.config.reference_topic,
@@ -232,6 +239,10 @@ class HybridControllerNode(Node):
         wrench = self._take_newest(self._wrench_input)
         if wrench is not None:
             self._read_wrench(*wrench)
+        if self._guidance_input is not None:
+            guidance = self._take_newest(self._guidance_input)
+            if guidance is not None:
+                self._read_guidance(*guidance)
 
     def _wait_for_joint_state(self, timeout: float) -> bool:
         """Block until a joint state is waiting (lockstep), at most `timeout` s."""
@@ -268,6 +279,30 @@ class HybridControllerNode(Node):
             if problem is None:
                 self._inputs.wrench, self._inputs.wrench_time = wrench, stamp
                 self._recent_wrenches.append(wrench)
+
+    def _read_guidance(self, message: WrenchStamped, arrival: float) -> None:
+        f = message.wrench.force
+        force = np.array([f.x, f.y, f.z])
+        frame = message.header.frame_id
+        if vector_problem('guidance force', force, 3) or frame not in (
+                '', self.base_frame, self.kinematics.config.tool_frame):
+            return  # an unusable reading: the person's push counts as none
+        stamp = time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time else arrival
+        with self._lock:
+            self._inputs.guidance_frame = frame
+            self._inputs.guidance, self._inputs.guidance_time = force, stamp
+
+    def _guidance_force(self, inputs: Inputs, now: float,
+                        base_T_tool: np.ndarray) -> np.ndarray | None:
+        """The handle's push in the base frame; zero once it is stale (nobody pushing)."""
+        if self._guidance_input is None:
+            return None
+        stale = self.config.safety.wrench_timeout
+        if inputs.guidance is None or now - inputs.guidance_time > stale:
+            return np.zeros(3)
+        if inputs.guidance_frame == self.kinematics.config.tool_frame:
+            return base_T_tool[:3, :3] @ inputs.guidance
+        return inputs.guidance
 
     def _set_reference(self, reference: ToolReference, source: str) -> None:
         with self._lock:
@@ -436,7 +471,8 @@ class HybridControllerNode(Node):
                 return
         out = self.law.step(inputs.q, inputs.wrench, Reference(
             sample.position, sample.rotation, sample.velocity,
-            force_setpoint=self.config.force_setpoint), base_T_tool)
+            force_setpoint=self.config.force_setpoint), base_T_tool,
+            self._guidance_force(inputs, now, base_T_tool))
         self._send(out.q_command)
         if publish_state:
             self._state_queue.append(('correction', stamp, out.correction))

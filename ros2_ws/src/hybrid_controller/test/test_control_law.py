@@ -68,6 +68,23 @@ def test_a_constant_push_moves_the_tool_by_the_admittance_prediction(kinematics,
     assert abs(moved[1]) < 1e-4 and abs(moved[2]) < 1e-4
 
 
+def test_with_a_guidance_handle_the_admittance_yields_to_the_person_not_the_process(kinematics):
+    """The wrist reads a 30 N process pull (the belt) plus the person's 10 N; the handle reads
+    the person's alone: the tool moves by the person's push over K, as if the pull were not
+    there."""
+    law = make_law(kinematics, stiffness=np.full(3, 500.0))
+    home = kinematics.frame_pose(kinematics.config.home)
+    hold = Reference(home[:3, 3], home[:3, :3])
+    person, pull = np.array([0.0, 10.0, 0.0]), np.array([-30.0, 0.0, -5.0])
+    q = law.q_command.copy()
+    for _ in range(int(3.0 / DT)):
+        q = law.step(q, tool_wrench_for(law, q, person + pull), hold,
+                     guidance_force=person).q_command
+    moved = law.kinematics.frame_pose(q)[:3, 3] - home[:3, 3]
+    assert moved[1] == pytest.approx(10.0 / 500.0, rel=0.02)
+    assert abs(moved[0]) < 1e-4 and abs(moved[2]) < 1e-4
+
+
 def test_zero_stiffness_lets_a_push_move_the_tool_freely(kinematics):
     law = make_law(kinematics, stiffness=np.zeros(3), damping=np.full(3, 200.0))
     home = kinematics.frame_pose(kinematics.config.home)

@@ -39,9 +39,20 @@ graph:
       use_sim_time: true
       topics.reference: /experiment/reference
       topics.reference_type: path
+      # The admittance yields to the person's push as the sim's guidance handle reads it;
+      # the wrist reads the belt too (its pull, tens of newtons, would drag a compliant
+      # tool by centimetres).
+      topics.guidance: /handle/wrench
+      # Round the pulley the belt's pull at the gripper reaches about 150 N while its mean
+      # tension stays below 30 N (friction holds the belt on the flange): above the default
+      # 80 N. The sim's evaluator still fails an episode whose tension passes its limit.
+      safety.wrench_limit: [300.0, 300.0, 300.0, 50.0, 50.0, 50.0]
   operator:
     package: hybrid_controller
-    parameters: {use_sim_time: true}
+    parameters:
+      use_sim_time: true
+      intention: seating
+      reference_topic: /experiment/reference
   recorder:
     package: demo_recorder
     parameters:

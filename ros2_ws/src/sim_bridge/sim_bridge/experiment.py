@@ -37,7 +37,6 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
 import rclpy
 import yaml
 from nav_msgs.srv import GetPlan

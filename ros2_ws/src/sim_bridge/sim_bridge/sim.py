@@ -40,6 +40,7 @@ COMMAND_TOPIC = '/forward_position_controller/commands'
 JOINT_STATE_TOPIC = '/joint_states'
 WRENCH_TOPIC = '/force_torque_sensor_broadcaster/wrench'
 HUMAN_WRENCH_TOPIC = '/human/wrench'
+HANDLE_WRENCH_TOPIC = '/handle/wrench'
 BELT_STATE_TOPIC = '/sim/belt_state'
 BELT_MARKERS_TOPIC = '/sim/belt_markers'
 PULLEY_POSES_TOPIC = '/sim/pulley_poses'
@@ -135,6 +136,8 @@ class SimNode(Node):
 
         self.joint_state_publisher = self.create_publisher(JointState, JOINT_STATE_TOPIC,
                                                            STATE_PUBLISHER_QOS)
+        self.handle_publisher = self.create_publisher(WrenchStamped, HANDLE_WRENCH_TOPIC,
+                                                      STATE_PUBLISHER_QOS)
         self.wrench_publisher = self.create_publisher(WrenchStamped, WRENCH_TOPIC,
                                                       STATE_PUBLISHER_QOS)
         self.clock_publisher = self.create_publisher(Clock, '/clock', STATE_PUBLISHER_QOS)
@@ -165,7 +168,9 @@ class SimNode(Node):
         self._rate_window = (time.monotonic(), 0)
         self._real_time_factor = 0.0
         self._messages = {'joints': JointState(name=self.joint_names),
-                          'wrench': WrenchStamped(), 'belt': Vector3Stamped(), 'clock': Clock()}
+                          'wrench': WrenchStamped(), 'handle': WrenchStamped(),
+                          'belt': Vector3Stamped(), 'clock': Clock()}
+        self._messages['handle'].header.frame_id = world.robot_config.base_frame
         self._messages['wrench'].header.frame_id = world.robot_config.tool_frame
         self._hold_for_command = False
         self._publish_latched()
@@ -343,6 +348,7 @@ class SimNode(Node):
             sim_time = self._total_steps * world.timestep
             reading = world.joints()
             measured = world.wrench()
+            handle_force = world.handle_force()
             belt = world.belt
             if belt is not None:
                 messages['belt'].vector.x = belt.elongation()
@@ -364,6 +370,11 @@ class SimNode(Node):
          wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z) = \
             measured.tolist()
         self.wrench_publisher.publish(wrench)
+        handle = messages['handle']
+        handle.header.stamp = stamp
+        handle.wrench.force.x, handle.wrench.force.y, handle.wrench.force.z = \
+            handle_force.tolist()
+        self.handle_publisher.publish(handle)
         if belt is not None:
             messages['belt'].header.stamp = stamp
             self.belt_state_publisher.publish(messages['belt'])

@@ -38,6 +38,7 @@ GRAVITY = -9.81         # m/s^2
 POSITION_GAIN = 150.0   # 1/s (with the velocity loop: damping ratio 0.8)
 VELOCITY_GAIN = 400.0   # 1/s, well inside the 500 Hz step's stability (gain x dt < 1)
 SENSOR_JOINT = 'tool0-gripper_link'
+HANDLE_FORCE_NOISE = 0.5  # N, std of the guidance handle's force sensor
 GRASP_REACH = 0.01      # m: the gripper can close on belt within this of its point
 SETTLE_TIME = 0.4       # s of belt settling at reset (arm held), before the episode starts
 START_STRETCH = 0.005   # the start shape is built 0.5 % longer than the belt (it then settles)
@@ -98,6 +99,7 @@ class SimWorld:
         self.board = true_board(self.nominal_board, self.truth)
         seed = self.truth.seed if noise_seed is None else noise_seed
         self._rng = np.random.default_rng(0 if seed is None else seed)
+        self._handle_rng = np.random.default_rng([1, 0 if seed is None else seed])
         client = self.client
         client.resetSimulation()
         client.setGravity(0.0, 0.0, GRAVITY)
@@ -331,6 +333,13 @@ class SimWorld:
         noise = np.concatenate([self._rng.normal(0.0, self.noise.force, 3),
                                 self._rng.normal(0.0, self.noise.torque, 3)])
         return self.wrench_exact() + noise
+
+    def handle_force(self) -> np.ndarray:
+        """The guidance handle's sensor (base axes, N): the operator's push alone, with
+        noise of `HANDLE_FORCE_NOISE`. Hand-guiding handles carry a sensor of their own so
+        that what the person does is not mixed with the process forces the wrist reads (here
+        the belt's pull, tens of newtons)."""
+        return self._human_force + self._handle_rng.normal(0.0, HANDLE_FORCE_NOISE, 3)
 
     def pulley_poses(self) -> dict[str, np.ndarray]:
         """True poses of the pulleys' groove centres, base frame."""
