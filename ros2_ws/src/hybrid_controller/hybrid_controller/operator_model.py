@@ -81,9 +81,13 @@ class OffsetIntention:
 
 class SeatingIntention:
     """The gripper along the seating path (base frame, start to goal), paced by the
-    reference's progress (0 at its start, 1 at its end)."""
+    reference's progress (0 at its start, 1 at its end): the path is done at `finish` of
+    the reference, so that the gripper has settled at the goal when the robot's path ends."""
 
-    def __init__(self, base_path: np.ndarray) -> None:
+    def __init__(self, base_path: np.ndarray, finish: float = 0.8) -> None:
+        if not 0.1 <= finish <= 1.0:
+            raise ValueError(f'finish must be within [0.1, 1], got {finish}')
+        self.finish = finish
         path = np.asarray(base_path, dtype=float)
         if path.ndim != 2 or path.shape[1] != 3 or len(path) < 2 or not np.all(
                 np.isfinite(path)):
@@ -98,7 +102,7 @@ class SeatingIntention:
 
     def correction(self, progress: float, base_p_tool: np.ndarray,
                    base_p_reference: np.ndarray) -> np.ndarray:
-        return self.point(progress) - np.asarray(base_p_reference, dtype=float)
+        return self.point(progress / self.finish) - np.asarray(base_p_reference, dtype=float)
 
 
 class SimulatedOperator:
@@ -111,7 +115,7 @@ class SimulatedOperator:
         self.reset()
 
     def reset(self) -> None:
-        self._seen: deque[tuple[float, np.ndarray, np.ndarray, float]] = deque()
+        self._seen: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
         self._integral = np.zeros(3)
         self._noise = np.zeros(3)
         self._last_time: float | None = None
@@ -123,16 +127,18 @@ class SimulatedOperator:
         `progress`: how far along its duration the reference is (0 to 1)."""
         settings = self.settings
         tool, reference = np.asarray(base_p_tool, float), np.asarray(base_p_reference, float)
-        self._seen.append((t, tool, reference, progress))
+        self._seen.append((t, tool, reference))
         # What they react to is what they saw reaction_delay ago.
         while len(self._seen) > 1 and self._seen[1][0] <= t - settings.reaction_delay:
             self._seen.popleft()
-        _, seen_tool, seen_reference, seen_progress = self._seen[0]
+        _, seen_tool, seen_reference = self._seen[0]
         dt = 0.0 if self._last_time is None else max(t - self._last_time, 0.0)
         velocity = (np.zeros(3) if self._last_tool is None or dt == 0.0
                     else (tool - self._last_tool) / dt)
         self._last_time, self._last_tool = t, tool
-        intended = self.intention.correction(seen_progress, seen_tool, seen_reference)
+        # They react to the tool as they saw it, but know the pace of what they intend:
+        # the intention is taken at the current progress, not the delayed one.
+        intended = self.intention.correction(progress, seen_tool, seen_reference)
         error = seen_reference + intended - seen_tool
         self._integral = np.clip(self._integral + settings.integral_gain * error * dt,
                                  -settings.integral_limit, settings.integral_limit)

@@ -77,7 +77,7 @@ def test_the_seating_intention_leads_the_tool_round_the_real_pulley_at_the_refer
     pushes it along the seating path of a board whose pulley is 2 mm off, paced by progress."""
     board = load_task_board().with_target_offset(np.array([0.002, -0.001]))
     path = board.base_seating_path()
-    intention = SeatingIntention(path)
+    intention = SeatingIntention(path, finish=1.0)
     assert np.allclose(intention.point(0.0), path[0]) and np.allclose(intention.point(1.0),
                                                                         path[-1])
     operator = SimulatedOperator(OperatorSettings(noise_std=0.0), intention)

@@ -3,7 +3,8 @@
 # value is checked by sim_bridge/experiment_config.py. Seconds are sim time unless noted.
 output_dir: out/experiment
 seeds:
-  identification: 0        # truth seed of the belt the pull test identifies
+  identification: -1       # truth seed of the belt the pull test identifies (-1: the
+                           # cell's belt as made; each instance's is within its tolerance)
   demonstrations: 1        # demonstration i runs on truth seed demonstrations + i
   held_out: 1001           # held-out instance i on truth seed held_out + i
   offline_paths: 0         # the planner batch's randomisation
@@ -22,7 +23,7 @@ sizes:
     held_out: 1
     max_epochs: 20
 episode:
-  settle_before_release: 0.5   # s after the reference ends, still holding the belt
+  settle_before_release: 1.0   # s after the reference ends, still holding the belt
   settle_after_release: 1.0    # s after letting go, before the sim evaluates the belt
   wall_timeout: 180.0          # s of wall time an episode may take before it is a failure
   service_timeout: 60.0        # s of wall time a service call may take (the batch: 20x)
@@ -32,7 +33,16 @@ episode:
 graph:
   sim:
     package: sim_bridge
-    parameters: {time_mode: fast}
+    parameters:
+      time_mode: fast
+      # One cell, one belt (identified once): the instances differ in where the target
+      # pulley really sits (a 2 mm disc round its modelled place) and in the belt within
+      # its tolerance, not by the +-1 % length and +-20 % stiffness of arbitrary belts.
+      target_offset_radius: 0.002
+      rest_length_spread: 0.003
+      stiffness_spread: 0.05
+      damping_spread: 0.1
+      friction_spread: 0.1
   hybrid_controller:
     package: hybrid_controller
     parameters:

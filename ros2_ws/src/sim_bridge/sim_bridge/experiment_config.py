@@ -108,7 +108,9 @@ def load_experiment_config(path: Path | str | None = None) -> ExperimentConfig:
     path = Path(path) if path is not None else default_config_path()
     reader = load_yaml(path)
     seeds_reader = reader.section('seeds')
-    seeds = Seeds(**{name: seeds_reader.integer(name, minimum=0, maximum=2 ** 31 - 1)
+    # The identified belt may be the nominal one (-1, the sim's convention).
+    seeds = Seeds(**{name: seeds_reader.integer(name, minimum=-1 if name == 'identification'
+                                                else 0, maximum=2 ** 31 - 1)
                      for name in Seeds.__dataclass_fields__})
     seeds_reader.finish()
     sizes_reader = reader.section('sizes')
