@@ -10,8 +10,8 @@ recorder wrote, read back from its bag, in this same run.
 JSON keys: messages_expected (sent by the publishers), messages_written (read back from the
 bag with rosbags), dropped (expected - written), write_msgs_per_s (messages the recorder
 wrote per second of its writer thread's busy time: queue to BagWriter, chunk compression,
-flush and fsync), rosbags_writer_msgs_per_s (baseline, same messages), mb_per_minute (bag
-size, 1e6 bytes per MB, per minute recorded).
+flush and fsync), rosbags_writer_msgs_per_s (baseline, same messages, per CPU second of
+its thread too), mb_per_minute (bag size, 1e6 bytes per MB, per minute recorded).
 """
 
 from __future__ import annotations
@@ -54,12 +54,16 @@ def cpu_seconds(pid: int) -> float:
 
 
 def rosbags_baseline(bag: Path, scratch: Path) -> tuple[int, float]:
-    """Messages and msgs/s of rosbags' Writer writing `bag`'s messages (in memory first)."""
+    """Messages and msgs/s of rosbags' Writer writing `bag`'s messages (in memory first).
+
+    Per CPU second of this thread, as the recorder's figure is, so that both sides are
+    measured alike and the load of the shared machine does not decide the ratio.
+    """
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with Reader(bag) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}
         messages = [(c.topic, t, bytes(data)) for c, t, data in reader.messages()]
-    began = time.perf_counter()
+    began = time.thread_time()
     writer = Writer(scratch / 'rosbags_baseline', version=9, storage_plugin=StoragePlugin.MCAP)
     writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.open()
@@ -68,7 +72,7 @@ def rosbags_baseline(bag: Path, scratch: Path) -> tuple[int, float]:
     for topic, stamp, data in messages:
         writer.write(connections[topic], stamp, data)
     writer.close()
-    return len(messages), len(messages) / (time.perf_counter() - began)
+    return len(messages), len(messages) / (time.thread_time() - began)
 
 
 def run(duration: float, rate: float, scratch: Path) -> dict:

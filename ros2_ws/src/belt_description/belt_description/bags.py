@@ -24,8 +24,9 @@ from __future__ import annotations
 
 import array
 import os
+from operator import index
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import yaml
@@ -40,6 +41,7 @@ INFINITE_DURATION_NS = 2 ** 63 - 1
 # What Jazzy's SequentialWriter reports as the start of a bag without messages.
 NO_MESSAGES_START_NS = 2 ** 63 - 1
 CHUNK_SIZE = 1024 * 1024
+MAX_TIME_NS = 2 ** 63 - 1  # rosbag2 stamps are int64 ns; MCAP stores them as uint64
 
 
 def ros_type_name(message: object) -> str:
@@ -293,24 +295,50 @@ class BagWriter:
     def write(self, topic: str, log_time_ns: int, data: bytes | memoryview,
               publish_time_ns: int | None = None) -> None:
         """Write one message; `publish_time_ns` (the sender's stamp) defaults to the log time."""
-        # The hot path of every recorder: no per-call closures, no copy of bytes.
-        try:
-            channel = self._channel_ids[topic]
-        except KeyError:
-            raise BagError(f'bag {self.path}: topic {topic} was not added') from None
+        self.write_many(((topic, log_time_ns, data,
+                          log_time_ns if publish_time_ns is None else publish_time_ns),))
+
+    def write_many(self, messages: Sequence[tuple[str, int, bytes | memoryview, int]]) -> None:
+        """Write `(topic, log_time_ns, data, publish_time_ns)` messages in order.
+
+        The hot path of every recorder: the bag's bookkeeping (counts, first and last log
+        time) is done once per call, so per message only the mcap library's record packing
+        is left. A message on a topic that was not added stops the call before it is written;
+        the ones before it are written and counted.
+        """
         if self._mcap is None:
             raise BagError(f'bag {self.path} is closed')
+        add_message, channel_ids, counts = self._mcap.add_message, self._channel_ids, self.counts
+        written = 0
         try:
-            self._mcap.add_message(channel, log_time_ns,
-                                   data if isinstance(data, bytes) else bytes(data),
-                                   log_time_ns if publish_time_ns is None else publish_time_ns)
+            for topic, log_time_ns, data, publish_time_ns in messages:
+                try:
+                    channel = channel_ids[topic]
+                    # Checked before the record is started: a bad stamp half-way through
+                    # packing would leave a broken record in the chunk.
+                    if not (0 <= index(log_time_ns) <= MAX_TIME_NS
+                            and 0 <= index(publish_time_ns) <= MAX_TIME_NS):
+                        raise ValueError
+                except KeyError:
+                    raise BagError(f'bag {self.path}: topic {topic} was not added') from None
+                except (TypeError, ValueError):
+                    raise BagError(f'bag {self.path}: {topic}: log time {log_time_ns!r} or '
+                                   f'publish time {publish_time_ns!r} is not an integer '
+                                   f'number of ns in [0, 2^63)') from None
+                add_message(channel, log_time_ns,
+                            data if isinstance(data, bytes) else bytes(data), publish_time_ns)
+                counts[topic] += 1
+                written += 1
         except OSError as error:
             raise BagError(f'bag {self.path}: writing failed: {error}') from error
-        self.counts[topic] += 1
-        if self._start_ns is None or log_time_ns < self._start_ns:
-            self._start_ns = log_time_ns
-        if self._end_ns is None or log_time_ns > self._end_ns:
-            self._end_ns = log_time_ns
+        finally:
+            if written:
+                log_times = [message[1] for message in messages[:written]]
+                first, last = min(log_times), max(log_times)
+                if self._start_ns is None or first < self._start_ns:
+                    self._start_ns = first
+                if self._end_ns is None or last > self._end_ns:
+                    self._end_ns = last
 
     def set_custom_data(self, key: str, value: str) -> None:
         """A `custom_data` entry of metadata.yaml (and of the `rosbag2` MCAP record)."""

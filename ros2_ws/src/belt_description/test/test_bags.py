@@ -161,7 +161,43 @@ def test_bad_use_gives_clear_errors(tmp_path):
         writer.add_topic('/a', 'std_msgs/msg/String')
         with pytest.raises(BagError, match='already added'):
             writer.add_topic('/a', 'std_msgs/msg/String')
+        for bad_stamp in (-1, 2 ** 63, 1.5, None):
+            with pytest.raises(BagError, match='/a: log time .* not an integer'):
+                writer.write('/a', bad_stamp, b'\x00\x01\x00\x00\x01\x00\x00\x00\x00')
+        writer.write('/a', 7, b'\x00\x01\x00\x00\x01\x00\x00\x00\x00')
+        assert writer.counts['/a'] == 1
         with pytest.raises(BagError, match='offered_qos_profiles'):
             writer.add_topic('/b', 'std_msgs/msg/String', 'not: [a list')
     with pytest.raises(BagError, match='exists|cannot create'):
         BagWriter(tmp_path / 'bag')  # never overwrites a bag
+
+
+def test_write_many_is_write_in_a_batch(tmp_path):
+    """A batch writes and counts as one write per message; an unknown topic stops it there."""
+    one, many = tmp_path / 'one', tmp_path / 'many'
+    messages = [('/correction', 5_000 - 3 * k if k % 7 == 0 else 5_000 + k, vector_cdr(k),
+                 k) for k in range(200)]  # out-of-order log times, as several senders give
+    with BagWriter(one) as writer:
+        writer.add_topic('/correction', 'geometry_msgs/msg/Vector3Stamped', JAZZY_QOS_TEXT)
+        for topic, log_time, data, publish_time in messages:
+            writer.write(topic, log_time, data, publish_time)
+    with BagWriter(many) as writer:
+        writer.add_topic('/correction', 'geometry_msgs/msg/Vector3Stamped', JAZZY_QOS_TEXT)
+        writer.write_many(messages[:50])
+        writer.write_many(messages[50:])
+        with pytest.raises(BagError, match='/nothing was not added'):
+            writer.write_many([messages[0], ('/nothing', 1, b'', 1), messages[1]])
+        assert writer.counts == {'/correction': 201}
+    expected = yaml.safe_load((one / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']
+    information = yaml.safe_load((many / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']
+    assert information['starting_time'] == expected['starting_time'] == {
+        'nanoseconds_since_epoch': 5_000 - 3 * 196}
+    assert information['duration'] == expected['duration'] == {
+        'nanoseconds': 5_000 + 199 - (5_000 - 3 * 196)}
+    assert information['message_count'] == 201
+    with open(many / 'many_0.mcap', 'rb') as stream:
+        read = [(m.log_time, m.publish_time, m.data)
+                for _, _, m in make_reader(stream).iter_messages(log_time_order=False)]
+    assert read == [(t, p, d) for _, t, d, p in messages + [messages[0]]]

@@ -1,11 +1,13 @@
 """Writing one episode bag off the receiving thread (pure: no rclpy).
 
 The recorder's executor thread only timestamps each message and puts it on a queue
-(`submit`); a dedicated writer thread drains the queue into the shared `BagWriter`, so
-compressing a chunk or a slow disk never delays taking messages out of DDS. Every
-`flush_period` seconds the writer ends the chunk in progress, flushes and fsyncs the file:
-a crash (SIGKILL, power loss) loses at most that much of the episode, and `recover_bag`
-rebuilds the rest. A write error (disk full, file too large) stops writing, not the node:
+(`submit`); a dedicated writer thread wakes every `flush_period` seconds, writes everything
+queued into the shared `BagWriter` in one call, ends the chunk, flushes and fsyncs the file,
+so compressing a chunk or a slow disk never delays taking messages out of DDS. A crash
+(SIGKILL, power loss) loses at most the last `flush_period` of the episode, and
+`recover_bag` rebuilds the rest. Writing only at the flush costs nothing in crash safety
+(a message is safe only once its chunk is on disk) and saves CPU: one wake-up per period
+instead of one per message, and the writer's code stays warm for the whole batch. A write error (disk full, file too large) stops writing, not the node:
 the error is kept and reported, later messages are counted as dropped.
 """
 
@@ -20,8 +22,6 @@ from typing import Callable, Mapping
 
 from belt_description.bags import BagError, BagWriter
 
-_STOP = object()
-WRITE_BATCH = 1000  # messages written per lock acquisition
 
 
 @dataclass
@@ -59,6 +59,7 @@ class EpisodeWriter:
         self._on_error = on_error
         self._lock = threading.Lock()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._stopping = threading.Event()
         self._bag = BagWriter(self.bag_path, custom_metadata=custom_metadata)  # BagError
         self._thread = threading.Thread(target=self._run, name='episode_writer', daemon=True)
         self._thread.start()
@@ -83,7 +84,7 @@ class EpisodeWriter:
 
     def submit(self, topic: str, log_time_ns: int, publish_time_ns: int, data: bytes) -> None:
         self.received[topic] += 1
-        self._queue.put((topic, log_time_ns, publish_time_ns, data))
+        self._queue.put((topic, log_time_ns, data, publish_time_ns))  # as write_many takes it
 
     @property
     def written(self) -> dict[str, int]:
@@ -91,7 +92,7 @@ class EpisodeWriter:
 
     def close(self) -> EpisodeSummary:
         """Write everything submitted so far, close the bag and report the counts."""
-        self._queue.put(_STOP)
+        self._stopping.set()  # the writer wakes, writes what is queued and ends
         self._thread.join()
         began = time.thread_time()
         with self._lock:
@@ -106,41 +107,32 @@ class EpisodeWriter:
     def _guard(self, action) -> None:
         try:
             action()
-        except BagError as error:
+        except Exception as error:  # noqa: BLE001 - the writer thread must never die silently
             if self.error is None:
-                self.error = str(error)
+                self.error = str(error) if isinstance(error, BagError) else \
+                    f'bag {self.bag_path}: {type(error).__name__}: {error}'
                 if self._on_error is not None:
                     self._on_error(self.error)
 
     def _run(self) -> None:
-        """Drain the queue in batches (one lock and clock read per batch, not per message)."""
-        next_flush = time.monotonic() + self.flush_period
+        """Every flush period (and once more on close): write what is queued, flush, fsync."""
         stopping = False
         while not stopping:
+            stopping = self._stopping.wait(self.flush_period)
             batch = []
             try:
-                batch.append(self._queue.get(timeout=max(next_flush - time.monotonic(), 0.0)))
-                while len(batch) < WRITE_BATCH:
+                while True:
                     batch.append(self._queue.get_nowait())
             except queue.Empty:
                 pass
-            for index, item in enumerate(batch):
-                if item is _STOP:  # nothing is submitted after it; be safe anyway
-                    stopping, batch = True, batch[:index]
-                    break
+            if not batch:
+                continue
             # CPU time of this thread: what writing costs, without the time spent waiting
             # for the GIL while the executor thread takes messages.
             began = time.thread_time()
             with self._lock:
                 if self.error is None:
-                    self._guard(lambda: self._write(batch))
-                if not stopping and time.monotonic() >= next_flush:
-                    if self.error is None:
-                        self._guard(lambda: self._bag.flush(sync=True))
-                    next_flush = time.monotonic() + self.flush_period
+                    self._guard(lambda: self._bag.write_many(batch))
+                if self.error is None and not stopping:  # close() flushes and syncs itself
+                    self._guard(lambda: self._bag.flush(sync=True))
             self.write_seconds += time.thread_time() - began
-
-    def _write(self, batch: list) -> None:
-        write = self._bag.write
-        for topic, log_time_ns, publish_time_ns, data in batch:
-            write(topic, log_time_ns, data, publish_time_ns)
