@@ -16,7 +16,11 @@ lays a bag out as Jazzy's `ros2 bag record` does with the MCAP storage plugin:
 The MCAP layer is the `mcap` library's Writer (Foxglove's reference implementation) because
 its public `flush()` ends the chunk in progress: `BagWriter.flush` lets a recorder bound
 what a crash can lose to the last flush period, and `recover_bag` rebuilds an interrupted
-file up to its last complete chunk. No rclpy here: callers hand in CDR bytes, or generated
+file up to its last complete chunk. Its record packing (about 3.5 us a message) is the
+floor of the write path; `write_many` keeps the rest of the per-message work to a channel
+lookup, a stamp check and a count. (rosbags' Writer
+has no public chunk flush and stores no publish time or type hash; foxglove-sdk's Rust
+writer is faster but sets publish time = log time: see docs/BENCHMARKS.md.) No rclpy here: callers hand in CDR bytes, or generated
 message objects through `serialize_cdr`.
 """
 
@@ -211,7 +215,8 @@ class BagWriter:
     """One rosbag2 bag directory, created on construction and finished by `close()`.
 
     Topics are added with `add_topic` (message type as 'pkg/msg/Type', offered QoS as the
-    `qos_profiles_yaml` string) and written with `write(topic, log_time_ns, cdr_bytes)`.
+    `qos_profiles_yaml` string) and written with `write(topic, log_time_ns, cdr_bytes)`, or
+    many at once with `write_many` (what a recorder's writer thread uses).
     `flush()` ends the chunk in progress and hands the file to the OS, so everything written
     before it survives the process being killed. Usable as a context manager; leaving the
     block closes the bag even after an error, so what was written stays readable. Not thread
