@@ -18,9 +18,9 @@ its public `flush()` ends the chunk in progress: `BagWriter.flush` lets a record
 what a crash can lose to the last flush period, and `recover_bag` rebuilds an interrupted
 file up to its last complete chunk. Its record packing (about 3.5 us a message) is the
 floor of the write path; `write_many` keeps the rest of the per-message work to a channel
-lookup, a stamp check and a count. (rosbags' Writer
-has no public chunk flush and stores no publish time or type hash; foxglove-sdk's Rust
-writer is faster but sets publish time = log time: see docs/BENCHMARKS.md.) No rclpy here: callers hand in CDR bytes, or generated
+lookup, a stamp check and a count. (rosbags' Writer has no public chunk flush and stores no
+publish time or type hash; foxglove-sdk's Rust writer is faster but sets publish time = log
+time: see docs/BENCHMARKS.md.) No rclpy here: callers hand in CDR bytes, or generated
 message objects through `serialize_cdr`.
 """
 
