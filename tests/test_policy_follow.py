@@ -57,4 +57,4 @@ def test_the_controller_follows_a_path_generated_by_the_policy(ros_node, tmp_pat
     deviation = distance_to_polyline(measured, planned)
     assert np.sqrt(np.mean(deviation ** 2)) < 2e-3
     # It moved along the whole path (not stuck at the start).
-    assert np.linalg.norm(measured[0] - planned[-1]) > 0.1
+    assert np.linalg.norm(measured[0] - planned[-1]) > 0.03  # start to goal: 41 mm

@@ -127,9 +127,11 @@ def start_sim(tmp_path, name: str, **parameters) -> NodeProcess:
 
 
 def scripted_commands(steps: int) -> np.ndarray:
-    """A smooth sweep of every joint around home, 0.04 rad over `steps` steps."""
+    """A smooth sweep of every joint around home, 0.01 rad over `steps` steps (home holds the
+    belt 40 mm above the small pulley's groove: 0.04 rad took the gripper point to 4 mm
+    below the groove plane, the gripper body onto the flange)."""
     phase = np.linspace(0.0, 2.0 * np.pi, steps)[:, None]
-    return HOME + 0.04 * np.sin(phase + np.arange(6))
+    return HOME + 0.01 * np.sin(phase + np.arange(6))
 
 
 def lockstep_episode(client: SimClient, commands: np.ndarray) -> tuple[dict, float]:
@@ -170,7 +172,7 @@ def test_fast_mode_is_deterministic_and_faster_than_real_time(client, tmp_path):
     # One state per step, 2 ms apart, no lockstep misses, the commands were followed.
     assert np.all(np.diff(first['stamps']) == STEP_NS)
     assert first_metrics['lockstep_misses'] == 0 and second_metrics['lockstep_misses'] == 0
-    assert np.max(np.abs(first['positions'][-1] - commands[-2])) < 0.01
+    assert np.max(np.abs(first['positions'][-1] - commands[-2])) < 0.002
     # Bitwise identical joint and belt trajectories.
     assert np.array_equal(first['positions'], second['positions'])
     assert np.array_equal(first['belt'], second['belt'])
