@@ -17,8 +17,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
+from belt_description.kinematics import Kinematics
 from belt_description.process_graph import NodeProcess
 from belt_description.robot import load_robot_config
+from belt_description.task_board import load_task_board
+from sim_bridge.seating import joint_targets
 from belt_description.ros_helpers import COMMAND_QOS, LATCHED_QOS
 from conftest import wait_until
 
@@ -187,6 +190,34 @@ def free_running_factor(client: SimClient, seconds: float = 2.0) -> float:
     first, began = stamp_ns(client.joint_states[-1]), time.monotonic()
     client.spin_for(seconds)
     return (stamp_ns(client.joint_states[-1]) - first) * 1e-9 / (time.monotonic() - began)
+
+
+def test_the_seating_motion_sent_as_commands_is_judged_a_success(client, tmp_path):
+    # The task's scripted motion as joint commands, one per step, in lockstep; then the
+    # gripper lets go (~/grasp), the belt settles, and ~/evaluate judges it.
+    kinematics, board = Kinematics(), load_task_board()
+    path = board.board_seating_path()
+    base_p_home = kinematics.frame_pose(HOME)[:3, 3]
+    path[0] = board.base_T_board[:3, :3].T @ (base_p_home - board.base_T_board[:3, 3])
+    commands, _ = joint_targets(kinematics, board.base_T_board, path, HOME,
+                                board.seating_motion.speed, STEP_NS * 1e-9)
+    process = start_sim(tmp_path, 'seating', time_mode='fast', lockstep_timeout=2.0)
+    try:
+        lockstep_episode(client, commands)
+        assert client.call(SetBool, '/sim/grasp', SetBool.Request(data=False)).success
+        start_ns = stamp_ns(client.joint_states[-1])
+        # The client keeps answering with the goal's command: 0.6 s of sim time to settle.
+        assert wait_until(lambda: stamp_ns(client.joint_states[-1]) - start_ns > 6e8, 30.0,
+                          client)
+        evaluation = client.call(Trigger, '/sim/evaluate', Trigger.Request())
+        metrics = json.loads(evaluation.message)
+    finally:
+        assert process.stop() == 0, (tmp_path / 'seating.log').read_text()
+        client.answered, client.answered_ns, client.next_ns = [], [], None
+        client.commands, client.belt_states, client.joint_states = None, {}, []
+    assert evaluation.success, metrics
+    assert metrics['seated'] and metrics['released'] and metrics['lockstep_misses'] == 0
+    assert metrics['peak_tension_n'] < 32.0  # the world module's run: 26.2 N
 
 
 def test_services_truth_and_pulley_poses(client, tmp_path):
