@@ -17,8 +17,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
+from belt_description.kinematics import Kinematics
 from belt_description.process_graph import NodeProcess
 from belt_description.robot import load_robot_config
+from belt_description.task_board import load_task_board
+from sim_bridge.seating import joint_targets
 from belt_description.ros_helpers import COMMAND_QOS, LATCHED_QOS
 from conftest import wait_until
 
@@ -127,9 +130,11 @@ def start_sim(tmp_path, name: str, **parameters) -> NodeProcess:
 
 
 def scripted_commands(steps: int) -> np.ndarray:
-    """A smooth sweep of every joint around home, 0.04 rad over `steps` steps."""
+    """A smooth sweep of every joint around home, 0.01 rad over `steps` steps (home holds the
+    belt 40 mm above the small pulley's groove: 0.04 rad took the gripper point to 4 mm
+    below the groove plane, the gripper body onto the flange)."""
     phase = np.linspace(0.0, 2.0 * np.pi, steps)[:, None]
-    return HOME + 0.04 * np.sin(phase + np.arange(6))
+    return HOME + 0.01 * np.sin(phase + np.arange(6))
 
 
 def lockstep_episode(client: SimClient, commands: np.ndarray) -> tuple[dict, float]:
@@ -170,7 +175,7 @@ def test_fast_mode_is_deterministic_and_faster_than_real_time(client, tmp_path):
     # One state per step, 2 ms apart, no lockstep misses, the commands were followed.
     assert np.all(np.diff(first['stamps']) == STEP_NS)
     assert first_metrics['lockstep_misses'] == 0 and second_metrics['lockstep_misses'] == 0
-    assert np.max(np.abs(first['positions'][-1] - commands[-2])) < 0.01
+    assert np.max(np.abs(first['positions'][-1] - commands[-2])) < 0.002
     # Bitwise identical joint and belt trajectories.
     assert np.array_equal(first['positions'], second['positions'])
     assert np.array_equal(first['belt'], second['belt'])
@@ -185,6 +190,34 @@ def free_running_factor(client: SimClient, seconds: float = 2.0) -> float:
     first, began = stamp_ns(client.joint_states[-1]), time.monotonic()
     client.spin_for(seconds)
     return (stamp_ns(client.joint_states[-1]) - first) * 1e-9 / (time.monotonic() - began)
+
+
+def test_the_seating_motion_sent_as_commands_is_judged_a_success(client, tmp_path):
+    # The task's scripted motion as joint commands, one per step, in lockstep; then the
+    # gripper lets go (~/grasp), the belt settles, and ~/evaluate judges it.
+    kinematics, board = Kinematics(), load_task_board()
+    path = board.board_seating_path()
+    base_p_home = kinematics.frame_pose(HOME)[:3, 3]
+    path[0] = board.base_T_board[:3, :3].T @ (base_p_home - board.base_T_board[:3, 3])
+    commands, _ = joint_targets(kinematics, board.base_T_board, path, HOME,
+                                board.seating_motion.speed, STEP_NS * 1e-9)
+    process = start_sim(tmp_path, 'seating', time_mode='fast', lockstep_timeout=2.0)
+    try:
+        lockstep_episode(client, commands)
+        assert client.call(SetBool, '/sim/grasp', SetBool.Request(data=False)).success
+        start_ns = stamp_ns(client.joint_states[-1])
+        # The client keeps answering with the goal's command: 0.6 s of sim time to settle.
+        assert wait_until(lambda: stamp_ns(client.joint_states[-1]) - start_ns > 6e8, 30.0,
+                          client)
+        evaluation = client.call(Trigger, '/sim/evaluate', Trigger.Request())
+        metrics = json.loads(evaluation.message)
+    finally:
+        assert process.stop() == 0, (tmp_path / 'seating.log').read_text()
+        client.answered, client.answered_ns, client.next_ns = [], [], None
+        client.commands, client.belt_states, client.joint_states = None, {}, []
+    assert evaluation.success, metrics
+    assert metrics['seated'] and metrics['released'] and metrics['lockstep_misses'] == 0
+    assert metrics['peak_tension_n'] < 32.0  # the world module's run: 26.2 N
 
 
 def test_services_truth_and_pulley_poses(client, tmp_path):

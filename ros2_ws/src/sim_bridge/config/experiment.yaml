@@ -54,9 +54,10 @@ graph:
       # tool by centimetres).
       topics.guidance: /handle/wrench
       # Round the pulley the belt's pull at the gripper reaches about 150 N while its mean
-      # tension stays below 30 N (friction holds the belt on the flange): above the default
-      # 80 N. The sim's evaluator still fails an episode whose tension passes its limit.
-      safety.wrench_limit: [300.0, 300.0, 300.0, 50.0, 50.0, 50.0]
+      # tension stays below 30 N (friction holds the belt on the flange), with single-step
+      # spikes near 300 N when the simulated belt snaps off the flange: far above the
+      # default 80 N. The evaluator still fails an episode whose tension passes its limit.
+      safety.wrench_limit: [1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0]
   operator:
     package: hybrid_controller
     parameters:
