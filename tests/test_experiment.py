@@ -15,13 +15,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from mcap.reader import make_reader
-
 from belt_description.config import ConfigError
 from belt_description.paths import share_file
 from belt_description.process_graph import executable_path
-from sim_bridge.experiment_config import (GRAPH_NODES, default_config_path, graph_nodes,
-                                          load_experiment_config)
+from mcap.reader import make_reader
+from sim_bridge.experiment_config import (
+    GRAPH_NODES,
+    default_config_path,
+    graph_nodes,
+    load_experiment_config,
+)
+from sim_bridge.experiment_report import read_episode_bag
 
 TABLE_ROWS = {'demonstration', 'offline', 'human', 'bc_human', 'bc_virtual'}
 
@@ -184,7 +188,6 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
         assert (output_dir / artefact).stat().st_size > 0, artefact
     sizes = summary['sizes']
     assert len(summary['episodes']) == sizes['demonstrations'] + 4 * sizes['held_out']
-    band_upper = summary['force_band_n'][1]
     for name, episode in summary['episodes'].items():
         # Every episode bag reads back with the mcap library (not the recorder's reader):
         # 500 Hz state and a tension trace over the whole episode.
@@ -194,6 +197,10 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
         if not episode['outcome'].startswith('refused'):
             assert counts.get('/experiment/reference', 0) >= 1, (name, counts)
         if episode['success']:
-            assert episode['peak_tension_n'] <= band_upper, name
+            # The tension recorded in the bag (read with rosbags) stayed under the belt's
+            # limit the whole episode, independently of the evaluator's own peak figure.
+            metrics = json.loads((output_dir / 'episodes' / f'{name}.json').read_text())
+            tension = read_episode_bag(Path(episode['bag']))['tension']
+            assert 0.0 <= tension.max() < metrics['metrics']['tension_limit_n'], name
     episodes_per_row = np.array([row['episodes'] for row in summary['table']])
     assert np.all(episodes_per_row >= 1)

@@ -59,6 +59,10 @@ class SimClient(Node):
     def listen_to_wrist(self) -> None:
         self.create_subscription(WrenchStamped, '/force_torque_sensor_broadcaster/wrench',
                                  self._on_wrench, RELIABLE_ALL)
+        self.handle_forces: list[np.ndarray] = []
+        self.create_subscription(
+            WrenchStamped, '/handle/wrench', lambda m: self.handle_forces.append(np.array(
+                [m.wrench.force.x, m.wrench.force.y, m.wrench.force.z])), RELIABLE_ALL)
 
     def _on_joint_state(self, message: JointState) -> None:
         self.joint_states.append(message)
@@ -286,6 +290,7 @@ def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path
         push.header.frame_id = 'base_link'
         push.wrench.force.x = 10.0
         client.wrenches.clear()
+        client.handle_forces.clear()
         deadline = time.monotonic() + 1.5
         while time.monotonic() < deadline:
             client.human.publish(push)
@@ -295,6 +300,9 @@ def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path
         # push expressed in tool axes has the same magnitude.
         change = during[:3] - before[:3]
         assert np.linalg.norm(change) == pytest.approx(10.0, abs=0.6)
+        # The guidance handle's sensor reads the push alone, in base axes (0.5 N noise).
+        handle = np.mean(client.handle_forces[len(client.handle_forces) // 3:], axis=0)
+        assert np.allclose(handle, [10.0, 0.0, 0.0], atol=0.2), handle
         client.spin_for(0.5)  # the push goes stale after 0.1 s
         client.wrenches.clear()
         client.spin_for(1.0)

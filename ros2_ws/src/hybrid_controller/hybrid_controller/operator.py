@@ -41,7 +41,8 @@ class OperatorNode(Node):
         super().__init__('operator')
         defaults = OperatorSettings()
         self._settings_names = ['stiffness', 'integral_gain', 'damping', 'reaction_delay',
-                                'force_limit', 'noise_std', 'engage_height', 'full_height']
+                                'force_limit', 'noise_std', 'engage_height', 'full_height',
+                                'integral_limit']
         for name in self._settings_names:
             self.declare_parameter(name, getattr(defaults, name), ParameterDescriptor(
                 description=f'operator {name} (see operator_model.py)', read_only=True,

@@ -53,17 +53,27 @@ graph:
       # the wrist reads the belt too (its pull, tens of newtons, would drag a compliant
       # tool by centimetres).
       topics.guidance: /handle/wrench
+      # A softer admittance than the default 500 N/m: the person guides the tool along
+      # centimetres of swing round the pulley (tuned with the operator below: 0.9 mm RMS off
+      # the intended path against 1.8 mm, operator_model with a unit admittance).
+      admittance.stiffness: [200.0, 200.0, 200.0]
+      admittance.damping: [200.0, 200.0, 200.0]
       # Round the pulley the belt's pull at the gripper reaches about 150 N while its mean
-      # tension stays below 30 N (friction holds the belt on the flange), with single-step
-      # spikes near 300 N when the simulated belt snaps off the flange: far above the
-      # default 80 N. The evaluator still fails an episode whose tension passes its limit.
-      safety.wrench_limit: [1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0]
+      # tension stays below 30 N (friction holds the belt on the flange): above the default
+      # 80 N. Beyond 300 N (the simulated belt caught on itself or a flange) the arm holds,
+      # as a real one would stop; the evaluator judges the tension separately.
+      safety.wrench_limit: [300.0, 300.0, 300.0, 50.0, 50.0, 50.0]
   operator:
     package: hybrid_controller
     parameters:
       use_sim_time: true
       intention: seating
       reference_topic: /experiment/reference
+      # A firm hand: with the handle the belt does not pull against the person, so a
+      # small integral suffices (the default 1500 N/(m s) overshot downward by 3 mm).
+      stiffness: 1000.0
+      integral_gain: 500.0
+      integral_limit: 10.0
   recorder:
     package: demo_recorder
     parameters:

@@ -319,7 +319,17 @@ class SimNode(Node):
                 # Just reset: the episode's first command decides its step 1, so wait for it
                 # (however long the controller takes to see the reset state).
                 alone_since = time.monotonic()
-                while not self._stop.is_set() and not self._command_arrived.wait(0.1):
+                while not self._stop.is_set():
+                    arrived = self._command_arrived.wait(0.1)
+                    with self._input_lock:
+                        commanded = self._pending_command is not None
+                    if commanded:
+                        break
+                    if arrived:
+                        # Set by the reset itself (or a refused command), not by the
+                        # episode's first command: keep waiting for that one.
+                        self._command_arrived.clear()
+                        continue
                     if self.count_publishers(COMMAND_TOPIC) > 0:
                         alone_since = time.monotonic()
                     elif time.monotonic() - alone_since > NO_CONTROLLER_WAIT:
