@@ -157,6 +157,9 @@ class Experiment:
         log(f'graph up: {list(self.graph.processes)} (pids {self.graph.pids()}); logs in '
             f'{self.graph.log_dir}')
         self.client.sim_now(timeout=self.config.episode.service_timeout)
+        self.client.spin_until(lambda: self.client.tool_poses > 0,
+                               self.config.episode.service_timeout,
+                               'hybrid_controller publishing its tool pose')
 
     def stop_graph(self) -> dict[str, int]:
         if self.client is not None:

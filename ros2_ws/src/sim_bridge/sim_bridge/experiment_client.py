@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Vector3Stamped
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Path as PathMessage
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
@@ -28,6 +28,7 @@ from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS
 
 REFERENCE_TOPIC = '/experiment/reference'
 CORRECTION_TOPIC = '/hybrid_controller/correction'
+TOOL_POSE_TOPIC = '/hybrid_controller/tool_pose'
 
 
 class GraphError(RuntimeError):
@@ -48,7 +49,14 @@ class ExperimentClient(Node):
         self.corrections = 0
         self.create_subscription(Vector3Stamped, CORRECTION_TOPIC, self._on_correction,
                                  STATE_SUBSCRIBER_QOS)
+        # The controller publishes the tool pose every cycle: it is up and hears the sim.
+        self.tool_poses = 0
+        self.create_subscription(PoseStamped, TOOL_POSE_TOPIC, self._on_tool_pose,
+                                 STATE_SUBSCRIBER_QOS)
         self._service_clients: dict[str, object] = {}
+
+    def _on_tool_pose(self, message: PoseStamped) -> None:
+        self.tool_poses += 1
 
     def _on_correction(self, message: Vector3Stamped) -> None:
         self.corrections += 1

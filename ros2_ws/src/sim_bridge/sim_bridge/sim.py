@@ -330,6 +330,9 @@ class SimNode(Node):
                         # episode's first command: keep waiting for that one.
                         self._command_arrived.clear()
                         continue
+                    # A controller that joined after the reset state went out has not seen
+                    # it: offer it again (the same message, the same stamp).
+                    self.joint_state_publisher.publish(self._messages['joints'])
                     if self.count_publishers(COMMAND_TOPIC) > 0:
                         alone_since = time.monotonic()
                     elif time.monotonic() - alone_since > NO_CONTROLLER_WAIT:
