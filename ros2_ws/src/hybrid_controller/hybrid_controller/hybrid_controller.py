@@ -284,9 +284,14 @@ class HybridControllerNode(Node):
         f = message.wrench.force
         force = np.array([f.x, f.y, f.z])
         frame = message.header.frame_id
-        if vector_problem('guidance force', force, 3) or frame not in (
-                '', self.base_frame, self.kinematics.config.tool_frame):
-            return  # an unusable reading: the person's push counts as none
+        problem = vector_problem('guidance force', force, 3) or (
+            None if frame in ('', self.base_frame, self.kinematics.config.tool_frame)
+            else f'guidance force in frame {frame!r}')
+        if problem:
+            # An unusable reading: the person's push counts as none (the admittance holds).
+            self.get_logger().warn(f'ignoring {self.config.guidance_topic}: {problem}',
+                                   throttle_duration_sec=1.0)
+            return
         stamp = time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time else arrival
         with self._lock:
             self._inputs.guidance_frame = frame

@@ -19,9 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-from belt_description.config import ConfigError
 from belt_description.process_graph import NodeProcess
-from sim_bridge.experiment_config import NodeSpec, graph_nodes, load_experiment_config
+from sim_bridge.experiment_config import NodeSpec, graph_nodes, load_config_for_command
 
 
 class NodeExited(RuntimeError):
@@ -78,11 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--output-dir', type=Path, default=Path('out/graph'))
     parser.add_argument('--nodes', nargs='+', help='start only these nodes')
     args = parser.parse_args(argv)
-    try:
-        config = load_experiment_config(args.config)
-    except ConfigError as error:
-        print(f'error: {error}', file=sys.stderr)
-        return 2
+    config = load_config_for_command(args.config)
     graph = Graph(graph_nodes(config, args.output_dir), args.output_dir / 'logs')
     names = args.nodes or list(graph.specs)
     unknown = sorted(set(names) - set(graph.specs))

@@ -32,7 +32,6 @@ import json
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -52,7 +51,7 @@ from demo_recorder.dataset import export_dataset
 from sim_bridge.bringup import Graph, NodeExited
 from sim_bridge.experiment_client import ExperimentClient, GraphError
 from sim_bridge.experiment_config import (MODES, ExperimentConfig, graph_nodes,
-                                          load_experiment_config)
+                                          load_config_for_command)
 from sim_bridge.experiment_report import CONDITIONS, write_report
 
 STAGES = ('identify', 'offline_paths', 'demonstrations', 'train', 'evaluate', 'report')
@@ -394,11 +393,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--fresh', action='store_true',
                         help='delete the output directory first instead of resuming')
     args = parser.parse_args(argv)
-    try:
-        config = load_experiment_config(args.config)
-    except ConfigError as error:
-        print(f'error: {error}', file=sys.stderr)
-        return 2
+    config = load_config_for_command(args.config)
     output_dir = args.output_dir or config.output_dir
     experiment = None
 

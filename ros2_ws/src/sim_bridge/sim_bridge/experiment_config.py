@@ -7,11 +7,12 @@ all read it through `load_experiment_config`.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from belt_description.config import ConfigReader, load_yaml
+from belt_description.config import ConfigError, ConfigReader, load_yaml
 from belt_description.paths import share_file
 
 MODES = ('full', 'quick')
@@ -130,6 +131,16 @@ def load_experiment_config(path: Path | str | None = None) -> ExperimentConfig:
                               graph=_read_graph(reader.section('graph')))
     reader.finish()
     return config
+
+
+def load_config_for_command(path: Path | None) -> ExperimentConfig:
+    """`load_experiment_config` for a console script: a bad file is one line on stderr
+    and exit code 2."""
+    try:
+        return load_experiment_config(path)
+    except ConfigError as error:
+        print(f'error: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 def graph_nodes(config: ExperimentConfig, output_dir: Path,
