@@ -1,7 +1,7 @@
 """Controller loop timing: 60 s of the real `hybrid_controller` following a path on the sim.
 
     python bench/controller.py --json out/bench/controller.json [--seconds 60]
-        [--realtime-priority 80]
+        [--realtime-priority 80] [--cpu N] [--cpu-dma-latency-us 0]
 
 Starts the simulator (real time, 500 Hz, belt off), the recorder (recording the episode)
 and the controller as separate processes, gives the controller a slow reference to follow for the
@@ -10,9 +10,20 @@ p99 of |period - 2 ms|, the fraction of cycles that overran their slot, the medi
 time of a cycle (its wall time from the end of its sleep to the end of its work, inputs
 taken and outputs published). The baseline, in the same run, is a 500 Hz rclpy executor
 timer in its own process (bench/timer_loop.py), at the controller's scheduling priority:
-the period jitter a timer-driven loop would have on equal terms. `--realtime-priority`
-sets the controller's `loop.realtime_priority` (default here 80, SCHED_FIFO; the node's
-own default is 0; 0 = normal scheduling for both).
+the period jitter a timer-driven loop would have on equal terms.
+
+The controller runs with its real-time settings (docs/HYBRID_CONTROLLER.md), each one
+a flag here (the node's own defaults leave them all off):
+- `--realtime-priority` (default 80): `loop.realtime_priority`, SCHED_FIFO; the baseline
+  timer gets the same; 0 = normal scheduling for both;
+- `--cpu` (default the last CPU): `loop.cpu`, the loop thread's CPU. Every other process of
+  the run (this one, the sim, the recorder, the baseline, the controller's other threads)
+  is kept off it, as the kernel's `isolcpus=` would on a robot's computer; -1 = no pinning;
+- `--cpu-dma-latency-us` (default 0): `loop.cpu_dma_latency_us`, so idle CPUs poll instead
+  of halting; -1 = no request.
+The run fails unless the law ran in at least 90 % of the cycles (`stepped_fraction`): a
+held controller skips the law and would time a cheaper cycle. (Short holds on a joint
+state that came late are the machine's load, and count against that fraction.)
 """
 
 from __future__ import annotations
@@ -40,14 +51,20 @@ from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS
 
 HERE = Path(__file__).resolve().parent
 REALTIME_PRIORITY = 80  # SCHED_FIFO for the loop (the node's default is 0, normal scheduling)
+MIN_STEPPED_FRACTION = 0.9  # of the cycles, for the figures to be of a following loop
 
 
 def slow_reference(seconds: float) -> JointTrajectory:
-    """A gentle back-and-forth of every joint around home, `seconds` long."""
+    """A gentle back-and-forth of every joint from home, `seconds` long.
+
+    Every joint goes from home to home - 0.05 rad and back (20 s a swing), which lifts the
+    gripper from the grasp point (4 cm above the board) to 15 cm: the opposite direction
+    would drive it into the board, and the force limit would hold the controller.
+    """
     config = load_robot_config()
     message = JointTrajectory(joint_names=list(config.joint_names))
     for t in np.arange(0.0, seconds + 1.0, 0.5):
-        q = config.home + 0.05 * np.sin(2 * np.pi * t / 20.0) * np.ones(6)
+        q = config.home - 0.025 * (1.0 - np.cos(2 * np.pi * t / 20.0)) * np.ones(6)
         message.points.append(JointTrajectoryPoint(
             positions=q.tolist(), time_from_start=Duration(sec=int(t),
                                                            nanosec=int(round(t % 1 * 1e9)))))
@@ -59,7 +76,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--json', type=Path, required=True)
     parser.add_argument('--seconds', type=float, default=60.0)
     parser.add_argument('--realtime-priority', type=int, default=REALTIME_PRIORITY)
+    parser.add_argument('--cpu', type=int, default=(os.cpu_count() or 1) - 1)
+    parser.add_argument('--cpu-dma-latency-us', type=int, default=0)
     args = parser.parse_args(argv)
+    if args.cpu >= 0:
+        # Inherited by every process started below; the controller moves its loop thread
+        # (alone) onto args.cpu.
+        others = os.sched_getaffinity(0) - {args.cpu}
+        if not others:
+            parser.error(f'--cpu {args.cpu} would leave no CPU for the other processes')
+        os.sched_setaffinity(0, others)
     scratch = Path(tempfile.mkdtemp(prefix='bench_controller_'))
     load_before = os.getloadavg()[0]
     # The belt stays off: this measures the loop's timing, and the slow back-and-forth
@@ -68,7 +94,9 @@ def main(argv: list[str] | None = None) -> int:
              NodeProcess('demo_recorder', 'recorder', {'output_dir': str(scratch / 'bags')},
                          log_path=scratch / 'recorder.log'),
              NodeProcess('hybrid_controller', 'hybrid_controller',
-                         {'loop.realtime_priority': args.realtime_priority},
+                         {'loop.realtime_priority': args.realtime_priority,
+                          'loop.cpu': args.cpu,
+                          'loop.cpu_dma_latency_us': args.cpu_dma_latency_us},
                          log_path=scratch / 'controller.log')]
     rclpy.init()
     node = rclpy.create_node('bench_controller')
@@ -106,6 +134,9 @@ def main(argv: list[str] | None = None) -> int:
         status = next(s for d in reversed(diagnostics) for s in d.status
                       if s.name == 'hybrid_controller: loop')
         values = {kv.key: kv.value for kv in status.values}
+        if float(values['stepped_fraction']) < MIN_STEPPED_FRACTION:
+            raise RuntimeError(f'the law ran in only {float(values["stepped_fraction"]):.1%} '
+                               f'of the cycles (state {status.message!r}); logs in {scratch}')
         baseline.wait(timeout=args.seconds + 60.0)
         timer = json.loads(baseline_json.read_text())
     finally:
@@ -119,10 +150,13 @@ def main(argv: list[str] | None = None) -> int:
         'compute_median_ms': float(values['compute_median_ms']),
         'baseline_timer_jitter_p99_ms': timer['jitter_p99_ms'],
         'controller_state': status.message,
+        'stepped_fraction': float(values['stepped_fraction']),
         'cycles': int(float(values['cycles'])),
         'rate_hz': float(values['rate_hz']),  # below 500 by the slots skipped after overruns
         'baseline_overrun_fraction': timer['overrun_fraction'],
         'realtime_priority': args.realtime_priority,
+        'loop_cpu': args.cpu,
+        'cpu_dma_latency_us': args.cpu_dma_latency_us,
         'baseline_realtime_priority': timer['realtime_priority'],
         'load_average_before_after': [load_before, os.getloadavg()[0]],
         'seconds': args.seconds,

@@ -70,7 +70,8 @@ class Kinematics:
         q = np.asarray(q, dtype=float)
         if q.shape != (self.dof,):
             raise ValueError(f'joint vector must have shape ({self.dof},), got {q.shape}')
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():  # (the method: np.all costs twice as much, and the
+            # 500 Hz controller checks two configurations a cycle)
             raise ValueError(f'joint vector must be finite, got {q}')
         return q
 

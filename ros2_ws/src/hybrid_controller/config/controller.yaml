@@ -2,10 +2,14 @@
 # declared with the range in hybrid_controller/controller_config.py.
 loop:
   rate_hz: 500.0                 # the UR e-Series real-time interface rate
-  realtime_priority: 0           # SCHED_FIFO priority of the loop thread, 0 = normal (80 meets
-                                 # the overrun target, docs/BENCHMARKS.md, but at 80 the sim
-                                 # cell's force-contact test fails: docs/HYBRID_CONTROLLER.md);
-                                 # without the privilege it warns and runs at normal priority
+  # Real-time settings (docs/HYBRID_CONTROLLER.md, "Real-time settings"); each one warns and
+  # is skipped where the system refuses it. bench/controller.py runs with 80, 1 and 0.
+  realtime_priority: 0           # SCHED_FIFO priority of the loop thread (the node's other
+                                 # threads just below it), 0 = normal scheduling
+  cpu: -1                        # the loop thread's CPU (the node's other threads kept off
+                                 # it), -1 = any; best an isolated one (isolcpus=)
+  cpu_dma_latency_us: -1         # keeps every CPU out of idle states slower to leave than this
+                                 # while the node runs (/dev/cpu_dma_latency), -1 = no request
   state_divider: 1               # tool pose and correction every Nth cycle (1: 500 Hz)
   auto_start: true               # follow each new reference as it arrives
   require_wrench: true           # hold while the wrist wrench is missing or stale

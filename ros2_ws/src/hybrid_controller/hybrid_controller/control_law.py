@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv
 
 from belt_description.kinematics import Kinematics
 
@@ -143,7 +144,10 @@ class HybridControlLaw:
         self.gains = gains
         self._filter_alpha = 1.0 - math.exp(-2.0 * math.pi * gains.wrench_cutoff_hz * self.dt)
         self._position_axes = gains.selection == 1.0
-        self._force_axes = ~self._position_axes
+        # Per task axis as plain floats: the axes' scalar dynamics run on these.
+        self._axes = tuple(zip(self._position_axes.tolist(), gains.mass.tolist(),
+                               gains.damping.tolist(), gains.stiffness.tolist(),
+                               gains.force_kp.tolist(), gains.force_ki.tolist()))
         self._ik_damping_matrix = gains.ik_damping ** 2 * np.eye(6)
 
     def reset_filter(self) -> None:
@@ -152,11 +156,22 @@ class HybridControlLaw:
 
     def reset_interaction(self) -> None:
         """Forget compliant offsets, force integrals and the filter (e.g. after a hold)."""
-        self.offset = np.zeros(3)          # task frame, position axes
-        self.offset_velocity = np.zeros(3)
-        self.force_integral = np.zeros(3)
-        self.force_axis_position: np.ndarray | None = None  # task frame target of each axis
+        # Per task axis (x, y, z), as lists of floats (see `_axis_targets`).
+        self._offset = [0.0] * 3           # position axes: the admittance's offset (m)
+        self._offset_velocity = [0.0] * 3  # m/s
+        self._force_integral = [0.0] * 3   # force axes: integral of the force error (N s)
+        self._axis_target: list[float] | None = None  # where each axis was last sent (m)
         self.filtered_wrench: np.ndarray | None = None
+
+    @property
+    def offset(self) -> np.ndarray:
+        """The admittance's offset of each position axis (task frame, m; 0 on force axes)."""
+        return np.array(self._offset)
+
+    @property
+    def force_integral(self) -> np.ndarray:
+        """The integral of each force axis's error (N s; position axes keep theirs)."""
+        return np.array(self._force_integral)
 
     def reset(self, q_measured: np.ndarray) -> None:
         self.q_command = np.clip(self.kinematics.check_configuration(q_measured),
@@ -208,62 +223,38 @@ class HybridControlLaw:
             external = external - reference.expected_wrench
         base_R_task = reference.base_R_task
         force_task = external[:3] if base_R_task is None else base_R_task.T @ external[:3]
-        # (Small-array numpy: np.minimum/np.maximum rather than np.clip, plain floats for
-        # norms; the cycle runs 500 times a second next to the node's executor.)
-        position_axes, force_axes = self._position_axes, self._force_axes
-        # Admittance on the position axes (semi-implicit Euler, stable for these gains).
         pushed = force_task
         if guidance_force is not None:
             pushed = (guidance_force if base_R_task is None
                       else base_R_task.T @ np.asarray(guidance_force, dtype=float))
-        acceleration = (pushed - gains.damping * self.offset_velocity
-                        - gains.stiffness * self.offset) / gains.mass
-        admittance_velocity = self.offset_velocity + acceleration * dt
-        # PI force regulation on the force axes.
-        error = (force_task if reference.force_setpoint is None
-                 else force_task - np.asarray(reference.force_setpoint, dtype=float))
-        force_velocity = gains.force_kp * error + gains.force_ki * self.force_integral
-        speed_limit = gains.max_linear_speed
-        saturated = np.abs(force_velocity) > speed_limit
-        force_velocity = np.minimum(np.maximum(force_velocity, -speed_limit), speed_limit)
-        # Anti-windup: integrate only while the output is not saturated, and clamp.
-        limit = gains.force_integral_limit
-        self.force_integral = np.where(
-            force_axes & ~saturated,
-            np.minimum(np.maximum(self.force_integral + error * dt, -limit), limit),
-            self.force_integral)
-        # Position axes: the reference plus the admittance's offset (bounded).
-        unclamped = self.offset + admittance_velocity * dt
-        bound = gains.max_compliant_offset
-        self.offset = np.where(position_axes, np.minimum(np.maximum(unclamped, -bound), bound),
-                               0.0)
-        # At the offset limit the admittance stops there rather than pushing on.
-        self.offset_velocity = np.where(position_axes & (self.offset == unclamped),
-                                        admittance_velocity, 0.0)
         command_pose, jacobian = self.kinematics.frame_pose_and_jacobian(self.q_command,
                                                                          self.frame)
-        # Force axes ignore the reference (I - S): they move only as the force loop says,
-        # from wherever the axis was when it became force-controlled.
         if base_R_task is None:
-            reference_task = reference.position
-            if self.force_axis_position is None:
-                self.force_axis_position = command_pose[:3, 3].copy()
+            reference_task, velocity_task = reference.position, reference.velocity
+            if self._axis_target is None:
+                self._axis_target = command_pose[:3, 3].tolist()
         else:
             reference_task = base_R_task.T @ reference.position
-            if self.force_axis_position is None:
-                self.force_axis_position = base_R_task.T @ command_pose[:3, 3]
-        target_task = np.where(position_axes, reference_task + self.offset,
-                               self.force_axis_position + force_velocity * dt)
-        self.force_axis_position = target_task
-        target = target_task if base_R_task is None else base_R_task @ target_task
-        if reference.velocity is None:
+            velocity_task = (None if reference.velocity is None
+                             else base_R_task.T @ reference.velocity)
+            if self._axis_target is None:
+                self._axis_target = (base_R_task.T @ command_pose[:3, 3]).tolist()
+        setpoint = (0.0, 0.0, 0.0) if reference.force_setpoint is None else \
+            np.asarray(reference.force_setpoint, dtype=float).tolist()
+        target_task, feedforward_task = self._axis_targets(
+            force_task.tolist(), np.asarray(pushed, dtype=float).tolist(), setpoint,
+            reference_task.tolist(), None if velocity_task is None else velocity_task.tolist())
+        target = np.array(target_task)
+        if base_R_task is not None:
+            target = base_R_task @ target
+        if feedforward_task is None:
             feedforward = 0.0
         elif base_R_task is None:
-            feedforward = np.where(position_axes, reference.velocity, 0.0)
+            feedforward = np.array(feedforward_task)
         else:
-            feedforward = base_R_task @ np.where(position_axes, base_R_task.T @ reference.velocity,
-                                                 0.0)
+            feedforward = base_R_task @ np.array(feedforward_task)
         linear = feedforward + gains.position_gain * (target - command_pose[:3, 3])
+        speed_limit = gains.max_linear_speed
         angular = gains.orientation_gain * pin.log3(reference.rotation @ command_pose[:3, :3].T)
         speed = math.sqrt(float(linear @ linear))
         speed_limited = speed > speed_limit
@@ -273,12 +264,60 @@ class HybridControlLaw:
         if spin > gains.max_angular_speed:
             angular *= gains.max_angular_speed / spin
         twist = np.concatenate([linear, angular])
-        joint_velocity = jacobian.T @ np.linalg.solve(
-            jacobian @ jacobian.T + self._ik_damping_matrix, twist)
+        # J J^T + lambda^2 I is symmetric positive definite: a Cholesky solve (LAPACK's
+        # dposv directly; numpy's general solve spends 5 us of its 7 in Python).
+        _, solved, info = dposv(jacobian @ jacobian.T + self._ik_damping_matrix, twist)
+        if info != 0:
+            raise ValueError(f'damped least squares: the Jacobian at {self.q_command} '
+                             f'is not finite (LAPACK dposv info {info})')
+        joint_velocity = jacobian.T @ solved
         step = np.minimum(np.maximum(joint_velocity * dt, -self.velocity_step),
                           self.velocity_step)
         self.q_command = np.minimum(np.maximum(self.q_command + step, self.lower), self.upper)
         return CycleOutput(q_command=self.q_command.copy(), base_T_tool=base_T_tool,
                            correction=base_T_tool[:3, 3] - reference.position,
-                           external_force=external[:3], compliant_offset=self.offset.copy(),
+                           external_force=external[:3], compliant_offset=self.offset,
                            speed_limited=speed_limited)
+
+    def _axis_targets(self, force: list[float], pushed: list[float], setpoint: list[float],
+                      reference: list[float], velocity: list[float] | None
+                      ) -> tuple[list[float], list[float] | None]:
+        """Each task axis's target position and feedforward velocity (task frame).
+
+        The axes are independent scalar systems, so they run as floats: on three numbers
+        each numpy call cost a microsecond, 40 of them a cycle.
+        - Position axis: the reference plus the admittance's offset, `M x_dd + D x_d + K x =
+          pushed` by semi-implicit Euler, the offset bounded (at the bound it stops there
+          rather than pushing on); the reference velocity as feedforward.
+        - Force axis: ignores the reference (the I - S part) and moves from where it was at
+          `v = kp (F - F_set) + ki integral(F - F_set)`, capped at the linear speed limit;
+          the integral is clamped, and frozen while the speed saturates (anti-windup).
+        """
+        gains, dt = self.gains, self.dt
+        speed_limit, integral_limit = gains.max_linear_speed, gains.force_integral_limit
+        bound = gains.max_compliant_offset
+        offset, offset_velocity = self._offset, self._offset_velocity
+        integral, target = self._force_integral, self._axis_target
+        feedforward = None if velocity is None else [0.0, 0.0, 0.0]
+        for axis, (is_position, mass, damping, stiffness, kp, ki) in enumerate(self._axes):
+            if is_position:
+                acceleration = (pushed[axis] - damping * offset_velocity[axis]
+                                - stiffness * offset[axis]) / mass
+                admittance_velocity = offset_velocity[axis] + acceleration * dt
+                unclamped = offset[axis] + admittance_velocity * dt
+                offset[axis] = min(max(unclamped, -bound), bound)
+                offset_velocity[axis] = (admittance_velocity if offset[axis] == unclamped
+                                         else 0.0)
+                target[axis] = reference[axis] + offset[axis]
+                if velocity is not None:
+                    feedforward[axis] = velocity[axis]
+            else:
+                error = force[axis] - setpoint[axis]
+                speed = kp * error + ki * integral[axis]
+                if abs(speed) <= speed_limit:
+                    integral[axis] = min(max(integral[axis] + error * dt, -integral_limit),
+                                         integral_limit)
+                speed = min(max(speed, -speed_limit), speed_limit)
+                offset[axis] = offset_velocity[axis] = 0.0
+                target[axis] = target[axis] + speed * dt
+        return list(target), feedforward

@@ -16,8 +16,15 @@ from hybrid_controller.safety import SafetyLimits
 REFERENCE_TYPES = ('trajectory', 'path')
 SETTINGS: dict[str, Setting] = {
     'loop.rate_hz': Setting('float', 50.0, 1000.0, 'control loop rate (Hz)', read_only=True),
-    'loop.realtime_priority': Setting('int', 0, 98, 'SCHED_FIFO priority of the loop thread '
-                                      '(0: normal scheduling)', read_only=True),
+    'loop.realtime_priority': Setting('int', 0, 98, 'SCHED_FIFO priority of the loop thread; '
+                                      'the node\'s other threads just below (0: normal '
+                                      'scheduling)', read_only=True),
+    'loop.cpu': Setting('int', -1, 1023, 'CPU the loop thread runs on, the node\'s other '
+                        'threads kept off it (-1: any)', read_only=True),
+    'loop.cpu_dma_latency_us': Setting('int', -1, 100000, 'wake-up latency (us) requested '
+                                       'of every CPU while the node runs, through '
+                                       '/dev/cpu_dma_latency (-1: no request)',
+                                       read_only=True),
     'loop.state_divider': Setting('int', 1, 100, 'publish tool pose and correction every '
                                   'Nth cycle'),
     'loop.auto_start': Setting('bool', description='follow each new reference on arrival'),
@@ -57,6 +64,8 @@ SETTINGS: dict[str, Setting] = {
 class ControllerConfig:
     rate_hz: float
     realtime_priority: int        # SCHED_FIFO priority of the loop thread, 0 = none
+    cpu: int                      # the loop thread's CPU, -1 = any
+    cpu_dma_latency_us: int       # PM QoS request while running, -1 = none
     state_divider: int
     auto_start: bool
     require_wrench: bool
@@ -110,6 +119,7 @@ def build_config(values: dict[str, Any], source: str = 'controller settings'
         raise ConfigError(source, 'gains', str(error)) from error
     return ControllerConfig(
         rate_hz=values['loop.rate_hz'], realtime_priority=values['loop.realtime_priority'],
+        cpu=values['loop.cpu'], cpu_dma_latency_us=values['loop.cpu_dma_latency_us'],
         state_divider=values['loop.state_divider'],
         auto_start=values['loop.auto_start'],
         require_wrench=values['loop.require_wrench'], tare_on_start=values['loop.tare_on_start'],

@@ -30,6 +30,7 @@ from __future__ import annotations
 import gc
 import math
 import re
+import sys
 import threading
 import time
 from collections import deque
@@ -52,24 +53,31 @@ from belt_description.messages import (joint_path_from_message, matrix_to_pose, 
                                        time_to_nanoseconds)
 from belt_description.ros_helpers import (COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS,
                                           STATE_SUBSCRIBER_QOS, current_settings,
-                                          declare_settings, request_realtime_priority,
+                                          CpuLatencyRequest, declare_settings, request_cpu,
+                                          request_realtime_priority,
                                           run_node)
 from hybrid_controller.control_law import HybridControlLaw, Reference
 from hybrid_controller.controller_config import (SETTINGS, ControllerConfig, build_config,
                                                  default_config_path, read_settings)
 from hybrid_controller.reference import ToolReference
 from hybrid_controller.safety import SafetyMonitor, vector_problem
+from hybrid_controller.serialized import CommandWriter, JointStateReader, read_wrench
 
 COMMAND_TOPIC = '/forward_position_controller/commands'
 WINDOW = 30000  # cycles the loop figures on /diagnostics cover
 IDLE_RESYNC_ANGLE = 0.02  # rad: far more than the servo's tracking error while holding
 TARE_SAMPLES = 250  # 0.5 s of wrench readings at 500 Hz
 STATE_QUEUE = 1000  # tool poses and corrections waiting for their thread (1 s at 500 Hz)
+DIAGNOSTICS_PERIOD = 1.0  # s, diagnostic_updater's default
+# How long a thread waiting for the GIL lets its holder run before it asks for it (CPython's
+# default is 5 ms). Whatever thread holds it when the loop wakes (the executor publishing
+# diagnostics, say) makes the loop wait: at most about this long.
+GIL_SWITCH_INTERVAL = 1e-4  # s
 
 
 @dataclass
 class Inputs:
-    """The newest samples from the callbacks; times on the loop's clock (s)."""
+    """The newest samples, taken by the loop thread itself; times on the loop's clock (s)."""
     q: np.ndarray | None = None
     q_time: float | None = None
     q_problem: str | None = None
@@ -79,14 +87,12 @@ class Inputs:
     guidance: np.ndarray | None = None     # (3,) base frame N, the guidance handle's force
     guidance_time: float | None = None
     guidance_frame: str = ''
-    reference: ToolReference | None = None
-    reference_serial: int = 0
 
 
 class LoopStatistics:
     """The loop's timing over its last `WINDOW` cycles (60 s at 500 Hz).
 
-    Ring buffers the loop thread writes in place: the summary (every 0.5 s, on the executor
+    Ring buffers the loop thread writes in place: the summary (every second, on the executor
     thread) is then two numpy percentiles, where turning lists of 30 000 floats into arrays
     held the GIL, and so stalled the loop, for about 12 ms each time.
     """
@@ -95,26 +101,43 @@ class LoopStatistics:
         self.periods = np.full(window, np.nan)  # s between cycle starts
         self.computes = np.full(window, np.nan)  # s from a cycle's start to its end
         self.overran = np.zeros(window, dtype=bool)  # ended after its slot
+        self.stepped = np.zeros(window, dtype=bool)  # ran the law (not idle or holding)
         self.cycles = 0
 
-    def record(self, period: float | None, compute: float, overran: bool) -> None:
+    def record(self, period: float | None, compute: float, overran: bool,
+               stepped: bool = True) -> None:
         index = self.cycles % len(self.computes)
         self.periods[index] = np.nan if period is None else period
         self.computes[index] = compute
         self.overran[index] = overran
+        self.stepped[index] = stepped
         self.cycles += 1
 
     def summary(self, period: float) -> dict[str, float]:
         count = min(self.cycles, len(self.computes))
+        if count == 0:
+            return {'rate_hz': 0.0, 'jitter_p99_ms': 0.0, 'overrun_fraction': 0.0,
+                    'compute_median_ms': 0.0, 'stepped_fraction': 0.0, 'cycles': 0}
         periods = self.periods[:count][~np.isnan(self.periods[:count])]
-        computes = self.computes[:count]
         if periods.size == 0:
-            periods = np.zeros(1)
-        return {'rate_hz': float(1.0 / periods.mean()) if periods.mean() > 0 else 0.0,
-                'jitter_p99_ms': float(np.percentile(np.abs(periods - period), 99) * 1e3),
-                'overrun_fraction': float(self.overran[:count].mean()) if count else 0.0,
-                'compute_median_ms': float(np.median(computes) * 1e3) if count else 0.0,
+            periods = np.full(1, period)
+        # Order statistics by np.partition, which releases the GIL while it works (the
+        # percentile functions hold it for most of their 0.8 ms, and stall the loop).
+        return {'rate_hz': float(1.0 / periods.mean()),
+                'jitter_p99_ms': _quantile(np.abs(periods - period), 0.99) * 1e3,
+                'overrun_fraction': float(self.overran[:count].mean()),
+                'compute_median_ms': _quantile(self.computes[:count], 0.5) * 1e3,
+                'stepped_fraction': float(self.stepped[:count].mean()),
                 'cycles': self.cycles}
+
+
+def _quantile(values: np.ndarray, q: float) -> float:
+    """The `q` quantile of `values`, linearly interpolated (as numpy's default)."""
+    position = q * (len(values) - 1)
+    below = int(position)
+    above = min(below + 1, len(values) - 1)
+    ordered = np.partition(values, (below, above))
+    return float(ordered[below] + (position - below) * (ordered[above] - ordered[below]))
 
 
 class HybridControllerNode(Node):
@@ -136,6 +159,13 @@ class HybridControllerNode(Node):
                                     self.config.payload)
         self.monitor = SafetyMonitor(self.config.safety, len(self.joint_names))
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._cpu_latency = CpuLatencyRequest(self.config.cpu_dma_latency_us)
+        # This thread spins the executor. Below the loop and the state publisher, but above
+        # every normal thread: preempted while it holds the GIL, it would stall the loop.
+        for refused in (self._cpu_latency.refused,
+                        request_realtime_priority(self.config.realtime_priority - 2)):
+            if refused:
+                self.get_logger().warn(refused)
 
         self.command_publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC,
                                                        COMMAND_QOS)
@@ -144,20 +174,25 @@ class HybridControllerNode(Node):
         self.correction_publisher = self.create_publisher(Vector3Stamped, '~/correction',
                                                           STATE_PUBLISHER_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        # The loop fills and publishes the same three messages every cycle (a message's
-        # construction costs more than its publication).
-        self._command_message = Float64MultiArray()
+        # The loop reads its inputs from their CDR bytes and writes its command as bytes
+        # (serialized.py: rclpy's message objects were a third of the cycle); the state
+        # thread fills the same two messages every time.
+        self._joint_state_reader = JointStateReader(self.joint_names)
+        self._command_writer = CommandWriter(len(self.joint_names))
         self._tool_pose_message = PoseStamped()
         self._tool_pose_message.header.frame_id = self.base_frame
         self._correction_message = Vector3Stamped()
         self._correction_message.header.frame_id = self.base_frame
-        self._joint_order: tuple[list[str], list[int]] | None = None  # message names, indices
         # Tool pose and correction go out from a thread of their own (the idea of
         # ros2_control's realtime publisher): in the running graph each publication costs
         # about 80 us, so the loop only queues what it measured and publishes the command.
-        self._state_queue: deque[tuple[str, object, np.ndarray]] = deque(maxlen=STATE_QUEUE)
+        self._state_queue: deque[tuple[str, int, np.ndarray]] = deque(maxlen=STATE_QUEUE)
         self._state_ready = threading.Event()
+        # The executor's callbacks hand the loop a new reference and requests under the
+        # lock; the sensor inputs belong to the loop thread alone.
         self._lock = threading.Lock()
+        self._reference: ToolReference | None = None
+        self._reference_serial = 0
         self._inputs = Inputs()
         # The sensor's noise (about 2 N here, 5 N on a UR10e) would put a single sample's
         # error into the bias: the tare averages the last TARE_SAMPLES readings.
@@ -209,28 +244,24 @@ class HybridControllerNode(Node):
                                               name='state_publisher', daemon=True)
         self._thread.start()
         self._state_thread.start()
-        self.create_timer(0.5, self._publish_diagnostics)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
 
     # --- inputs -------------------------------------------------------------------------
 
     def _loop_time(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9 if self.sim_time else time.monotonic()
 
-    def _take_newest(self, subscription) -> tuple[object, float] | None:
-        """The newest message waiting in a loop input and when it arrived (monotonic s)."""
-        newest = None
-        while True:  # depth 1: at most one is waiting
-            with subscription.handle:
-                taken = subscription.handle.take_message(subscription.msg_type, False)
-            if taken is None:
-                break
-            newest = taken
-        if newest is None:
+    def _take_newest(self, subscription) -> tuple[bytes, float] | None:
+        """The newest message waiting in a loop input, serialized, and when it arrived
+        (monotonic s). The inputs keep one message (depth 1): one take gets the newest."""
+        with subscription.handle:
+            taken = subscription.handle.take_message(subscription.msg_type, True)
+        if taken is None:
             return None
-        message, info = newest
+        raw, info = taken
         now, wall_now = time.monotonic(), time.time_ns()
         received = info.get('received_timestamp') or wall_now  # the middleware's, wall clock
-        return message, now - max(wall_now - received, 0) * 1e-9
+        return raw, now - max(wall_now - received, 0) * 1e-9
 
     def _take_inputs(self) -> None:
         joint_state = self._take_newest(self._joint_state_input)
@@ -253,37 +284,40 @@ class HybridControllerNode(Node):
             wait_set.wait(int(timeout * 1e9))
             return bool(wait_set.get_ready_entities('subscription'))
 
-    def _read_joint_state(self, message: JointState, arrival: float) -> None:
-        problem, q = None, None
+    def _read_joint_state(self, raw: bytes, arrival: float) -> None:
+        inputs = self._inputs
         try:
-            names = message.name
-            if self._joint_order is None or self._joint_order[0] != names:
-                self._joint_order = (names, [names.index(name) for name in self.joint_names])
-            q = np.asarray(message.position, dtype=float)[self._joint_order[1]]
-            problem = vector_problem('joint state', q, len(self.joint_names))
-        except (ValueError, IndexError):
-            problem = f'joint state lacks the robot joints {list(self.joint_names)}'
-        stamp = time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time else arrival
-        with self._lock:
-            self._inputs.q_problem = problem
-            if problem is None:
-                self._inputs.q, self._inputs.q_time = q, stamp
+            stamp_ns, q = self._joint_state_reader.read(raw)
+        except ValueError as error:  # malformed, or without a robot joint
+            inputs.q_problem = str(error)
+            return
+        inputs.q_problem = (None if np.isfinite(q).all()
+                            else 'joint state holds NaN or infinite values')
+        if inputs.q_problem is None:
+            inputs.q, inputs.q_time = q, stamp_ns * 1e-9 if self.sim_time else arrival
 
-    def _read_wrench(self, message: WrenchStamped, arrival: float) -> None:
-        f, t = message.wrench.force, message.wrench.torque
-        wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
-        problem = vector_problem('wrench', wrench, 6)
-        stamp = time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time else arrival
-        with self._lock:
-            self._inputs.wrench_problem = problem
-            if problem is None:
-                self._inputs.wrench, self._inputs.wrench_time = wrench, stamp
-                self._recent_wrenches.append(wrench)
+    def _read_wrench(self, raw: bytes, arrival: float) -> None:
+        inputs = self._inputs
+        try:
+            stamp_ns, _, wrench = read_wrench(raw)
+        except ValueError as error:
+            inputs.wrench_problem = f'wrench: {error}'
+            return
+        inputs.wrench_problem = (None if np.isfinite(wrench).all()
+                                 else 'wrench holds NaN or infinite values')
+        if inputs.wrench_problem is None:
+            inputs.wrench = wrench
+            inputs.wrench_time = stamp_ns * 1e-9 if self.sim_time else arrival
+            self._recent_wrenches.append(wrench)
 
-    def _read_guidance(self, message: WrenchStamped, arrival: float) -> None:
-        f = message.wrench.force
-        force = np.array([f.x, f.y, f.z])
-        frame = message.header.frame_id
+    def _read_guidance(self, raw: bytes, arrival: float) -> None:
+        try:
+            stamp_ns, frame, wrench = read_wrench(raw)
+        except ValueError as error:
+            self.get_logger().warn(f'ignoring {self.config.guidance_topic}: {error}',
+                                   throttle_duration_sec=1.0)
+            return
+        force = wrench[:3]
         problem = vector_problem('guidance force', force, 3) or (
             None if frame in ('', self.base_frame, self.kinematics.config.tool_frame)
             else f'guidance force in frame {frame!r}')
@@ -292,10 +326,9 @@ class HybridControllerNode(Node):
             self.get_logger().warn(f'ignoring {self.config.guidance_topic}: {problem}',
                                    throttle_duration_sec=1.0)
             return
-        stamp = time_to_nanoseconds(message.header.stamp) * 1e-9 if self.sim_time else arrival
-        with self._lock:
-            self._inputs.guidance_frame = frame
-            self._inputs.guidance, self._inputs.guidance_time = force, stamp
+        inputs = self._inputs
+        inputs.guidance_frame, inputs.guidance = frame, force
+        inputs.guidance_time = stamp_ns * 1e-9 if self.sim_time else arrival
 
     def _guidance_force(self, inputs: Inputs, now: float,
                         base_T_tool: np.ndarray) -> np.ndarray | None:
@@ -311,8 +344,8 @@ class HybridControllerNode(Node):
 
     def _set_reference(self, reference: ToolReference, source: str) -> None:
         with self._lock:
-            self._inputs.reference = reference
-            self._inputs.reference_serial += 1
+            self._reference = reference
+            self._reference_serial += 1
             if self.config.auto_start:
                 self._requests.append('start')
         self.get_logger().info(f'new reference from {source}: {len(reference.times)} poses, '
@@ -366,7 +399,7 @@ class HybridControllerNode(Node):
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response):
         with self._lock:
-            has_reference = self._inputs.reference is not None
+            has_reference = self._reference is not None
         if not has_reference:
             response.message = 'no reference received yet'
             return response
@@ -387,7 +420,9 @@ class HybridControllerNode(Node):
 
     # --- the loop -----------------------------------------------------------------------
 
-    def _handle_requests(self, inputs: Inputs, requests: list[str]) -> None:
+    def _handle_requests(self, requests: list[str], reference: ToolReference | None,
+                         serial: int) -> None:
+        inputs = self._inputs
         deferred = []
         for what in requests:
             if what == 'reconfigure':
@@ -395,8 +430,8 @@ class HybridControllerNode(Node):
                 self.law.payload = self.config.payload
                 self.monitor = SafetyMonitor(self.config.safety, len(self.joint_names))
             elif what == 'start':
-                if inputs.reference is not None and inputs.q is not None:
-                    self._start(inputs)
+                if reference is not None and inputs.q is not None:
+                    self._start(reference, serial)
                 else:
                     deferred.append(what)  # a reference before the first joint state
             elif what == 'stop':
@@ -410,8 +445,8 @@ class HybridControllerNode(Node):
             with self._lock:
                 self._requests[:0] = deferred
 
-    def _start(self, inputs: Inputs) -> None:
-        reference = inputs.reference
+    def _start(self, reference: ToolReference, serial: int) -> None:
+        inputs = self._inputs
         self.law.reset(inputs.q)
         tool = self.kinematics.frame_pose(inputs.q)[:3, 3]
         problem = self.monitor.check_reference_step(tool, reference.sample(0.0).position,
@@ -421,25 +456,30 @@ class HybridControllerNode(Node):
             self.get_logger().error(f'not following: {problem}')
             return
         if self.config.tare_on_start and inputs.wrench is not None:
-            with self._lock:
-                mean_wrench = np.mean(self._recent_wrenches, axis=0)
-            self.law.tare(mean_wrench, inputs.q)
-        self._following, self._followed_serial = reference, inputs.reference_serial
+            self.law.tare(np.mean(self._recent_wrenches, axis=0), inputs.q)
+        self._following, self._followed_serial = reference, serial
         self._reference_time, self._latched_fault, self._held_by_user = 0.0, None, False
         self._previous_reference = None
 
-    def _cycle(self, now: float) -> None:
+    def _cycle(self, now: float) -> bool:
+        """One cycle of the loop; whether the law stepped (False: idle or holding)."""
         self._take_inputs()
-        with self._lock:
-            inputs = Inputs(**vars(self._inputs))
-            requests, self._requests = self._requests, []
-        self._handle_requests(inputs, requests)
-        fault = (inputs.q_problem or inputs.wrench_problem
-                 or self.monitor.check_inputs(now, inputs.q, inputs.q_time, inputs.wrench,
-                                              inputs.wrench_time, self.config.require_wrench))
+        inputs = self._inputs
+        if self._requests:  # (an unlocked peek: the callbacks only ever add to the list)
+            with self._lock:
+                requests, self._requests = self._requests, []
+                reference, serial = self._reference, self._reference_serial
+            self._handle_requests(requests, reference, serial)
+        fault = inputs.q_problem or inputs.wrench_problem
+        if fault is None:
+            fault = (self.monitor.check_inputs(now, inputs.q, inputs.q_time, inputs.wrench,
+                                               inputs.wrench_time, self.config.require_wrench)
+                     if inputs.q is None or inputs.wrench is None else
+                     self.monitor.check_ages(now, inputs.q_time, inputs.wrench_time,
+                                             self.config.require_wrench))
         self._cycle_count += 1
         publish_state = self._cycle_count % self.config.state_divider == 0
-        stamp = self.get_clock().now() if publish_state else None
+        stamp = self._stamp_ns() if publish_state else 0
         # The measured tool pose, once per cycle: published, checked and used by the law.
         base_T_tool = (self.kinematics.frame_pose(inputs.q)
                        if inputs.q is not None and inputs.q_problem is None else None)
@@ -448,7 +488,7 @@ class HybridControllerNode(Node):
         self._input_fault = fault
         if fault:
             self._hold(fault, latched=False)
-            return
+            return False
         if self._following is None:
             self._state = ('idle: no reference' if self._latched_fault is None
                            else f'holding: {self._latched_fault}')
@@ -457,23 +497,23 @@ class HybridControllerNode(Node):
                 # In lockstep the simulator waits for a command after every state: answer
                 # each one, holding where the arm was last commanded (or is).
                 self._send(self.law.q_command)
-            return
+            return False
         if self._held_by_user or self._latched_fault:
             self._send(self.law.q_command)
             self._state = 'holding: ' + (self._latched_fault or 'on request')
-            return
+            return False
         sample = self._following.sample(self._reference_time)
         jump = self.monitor.check_reference_step(self._previous_reference, sample.position)
         if jump:
             self._hold(jump, latched=True)
-            return
+            return False
         if inputs.wrench is not None:
             # The limit applies to each raw sample: the filter would delay a hold by cycles.
             excess = self.monitor.check_wrench(self.law.compensated_wrench(
                 inputs.wrench, base_T_tool[:3, :3]))
             if excess:
                 self._hold(excess, latched=True)
-                return
+                return False
         out = self.law.step(inputs.q, inputs.wrench, Reference(
             sample.position, sample.rotation, sample.velocity,
             force_setpoint=self.config.force_setpoint), base_T_tool,
@@ -484,6 +524,7 @@ class HybridControllerNode(Node):
         self._previous_reference = sample.position
         self._reference_time += self.period
         self._state = 'at the reference end' if sample.finished else 'following'
+        return True
 
     def _adopt_moved_arm(self, q: np.ndarray) -> None:
         """While idle, an arm far from its last command was moved or reset from outside
@@ -516,8 +557,11 @@ class HybridControllerNode(Node):
             self._send(self.law.q_command)  # stay where the arm was commanded to be
 
     def _send(self, q: np.ndarray) -> None:
-        self._command_message.data = q.tolist()
-        self.command_publisher.publish(self._command_message)
+        self.command_publisher.publish(self._command_writer.write(q))
+
+    def _stamp_ns(self) -> int:
+        """Now on the node's ROS clock (ns): the system clock, or /clock with use_sim_time."""
+        return self.get_clock().now().nanoseconds if self.sim_time else time.time_ns()
 
     def _publish_states(self) -> None:
         """The state publisher thread: the queued tool poses and corrections, in order."""
@@ -529,14 +573,15 @@ class HybridControllerNode(Node):
             self._state_ready.wait(0.1)
             self._state_ready.clear()
             while self._state_queue and self.context.ok():
-                kind, stamp, value = self._state_queue.popleft()
+                kind, stamp_ns, value = self._state_queue.popleft()
                 try:
                     if kind == 'tool_pose':
-                        pose.header.stamp = stamp.to_msg()
+                        pose.header.stamp.sec, pose.header.stamp.nanosec = divmod(stamp_ns, 10**9)
                         matrix_to_pose(value, pose.pose)
                         self.tool_pose_publisher.publish(pose)
                     else:
-                        correction.header.stamp = stamp.to_msg()
+                        correction.header.stamp.sec, correction.header.stamp.nanosec = \
+                            divmod(stamp_ns, 10**9)
                         correction.vector.x, correction.vector.y, correction.vector.z = \
                             value.tolist()
                         self.correction_publisher.publish(correction)
@@ -545,12 +590,14 @@ class HybridControllerNode(Node):
                         self.get_logger().error(f'publishing {kind} failed: {error!r}')
 
     def _run(self) -> None:
-        refused = request_realtime_priority(self.config.realtime_priority)
-        if refused:
-            self.get_logger().warn(f'control loop: {refused}')
+        for refused in (request_realtime_priority(self.config.realtime_priority),
+                        request_cpu(self.config.cpu)):
+            if refused:
+                self.get_logger().warn(f'control loop: {refused}')
         # The modules and the node are built: move their objects out of the garbage
         # collector's view, or a full collection in the loop would walk all of them (40 ms).
         gc.freeze()
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL)
         statistics = self._statistics
         last = None
         next_tick = time.monotonic()
@@ -573,8 +620,9 @@ class HybridControllerNode(Node):
             last = started
             if not self.context.ok():
                 break  # shutting down: nothing may be published any more
+            stepped = False
             try:
-                self._cycle(now)
+                stepped = self._cycle(now)
             except Exception as error:  # a bug must hold the arm, not kill the loop
                 if not self.context.ok():
                     break  # the context went down during the cycle: shutting down
@@ -594,7 +642,7 @@ class HybridControllerNode(Node):
                     # a burst, a SCHED_FIFO loop that falls behind would hold a core
                     # against every other process.
                     next_tick += math.ceil((ended - next_tick) / self.period) * self.period
-            statistics.record(period, ended - started, overran)
+            statistics.record(period, ended - started, overran, stepped)
 
     def _publish_diagnostics(self) -> None:
         summary = self._statistics.summary(self.period)
@@ -616,6 +664,7 @@ class HybridControllerNode(Node):
         self._thread.join(timeout=1.0)
         self._state_thread.join(timeout=1.0)
         self._input_node.destroy_node()
+        self._cpu_latency.close()
         super().destroy_node()
 
 

@@ -58,17 +58,19 @@ class SafetyMonitor:
                      require_wrench: bool = True) -> str | None:
         """The reason to hold because of the sensor inputs, or None. Times in seconds."""
         problem = vector_problem('joint state', joint_positions, self.dof)
-        if problem:
-            return problem
+        if problem is None and require_wrench:
+            problem = vector_problem('wrench', wrench, 6)
+        return problem or self.check_ages(now, joint_stamp, wrench_stamp, require_wrench)
+
+    def check_ages(self, now: float, joint_stamp: float, wrench_stamp: float | None,
+                   require_wrench: bool = True) -> str | None:
+        """The reason to hold because an input is stale, or None (inputs known valid)."""
         age = now - joint_stamp
         if age > self.limits.joint_state_timeout:
             return (f'joint state is {age * 1000:.1f} ms old (limit '
                     f'{self.limits.joint_state_timeout * 1000:.0f} ms)')
         if not require_wrench:
             return None
-        problem = vector_problem('wrench', wrench, 6)
-        if problem:
-            return problem
         age = now - wrench_stamp
         if age > self.limits.wrench_timeout:
             return (f'wrench is {age * 1000:.1f} ms old (limit '
@@ -76,9 +78,8 @@ class SafetyMonitor:
         return None
 
     def check_wrench(self, external_wrench: np.ndarray) -> str | None:
-        excess = np.abs(external_wrench) - self.limits.wrench_limit
-        if np.any(excess > 0.0):
-            axis = int(np.argmax(excess))
+        if (np.abs(external_wrench) > self.limits.wrench_limit).any():  # every cycle: cheap
+            axis = int(np.argmax(np.abs(external_wrench) - self.limits.wrench_limit))
             names = ('force x', 'force y', 'force z', 'torque x', 'torque y', 'torque z')
             unit = 'N' if axis < 3 else 'N m'
             return (f'{names[axis]} {external_wrench[axis]:.1f} {unit} beyond the limit '
@@ -90,7 +91,7 @@ class SafetyMonitor:
         """A reference position that moved more than the jump limit since `previous`."""
         if previous is None:
             return None
-        step = float(np.linalg.norm(np.asarray(current) - np.asarray(previous)))
+        step = math.dist(current, previous)
         if step > self.limits.max_reference_jump:
             return (f'{what} jumps {step * 1000:.1f} mm (limit '
                     f'{self.limits.max_reference_jump * 1000:.0f} mm)')

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hybrid_controller.hybrid_controller import LoopStatistics
+from hybrid_controller.hybrid_controller import LoopStatistics, _quantile
 
 
 def test_figures_cover_only_the_last_window_of_cycles():
@@ -13,8 +13,10 @@ def test_figures_cover_only_the_last_window_of_cycles():
         statistics.record(0.0025, 0.004, True)  # a bad start, soon out of the window
     for index in range(100):
         late = index < 3  # 3 % of the window 1 ms late, and overran
-        statistics.record(0.003 if late else 0.002, 0.0011 if late else 0.0001, late)
+        statistics.record(0.003 if late else 0.002, 0.0011 if late else 0.0001, late,
+                          stepped=index >= 10)  # the first 10 % held
     summary = statistics.summary(0.002)
+    assert summary['stepped_fraction'] == pytest.approx(0.9)
     assert summary['cycles'] == 200
     assert summary['overrun_fraction'] == pytest.approx(0.03)
     assert summary['compute_median_ms'] == pytest.approx(0.1)
@@ -29,3 +31,12 @@ def test_figures_before_the_first_period():
     summary = statistics.summary(0.002)
     assert summary['compute_median_ms'] == pytest.approx(0.2)
     assert summary['overrun_fraction'] == 0.0
+
+
+def test_quantiles_match_numpy_percentiles():
+    rng = np.random.default_rng(3)
+    for size in (1, 2, 7, 1000, 30000):
+        values = rng.exponential(1e-4, size)
+        for q in (0.0, 0.5, 0.99, 1.0):
+            assert _quantile(values, q) == pytest.approx(np.percentile(values, q * 100),
+                                                         rel=1e-12)

@@ -1,0 +1,167 @@
+"""The control loop's three 500 Hz messages straight from and to their CDR bytes.
+
+The loop takes `/joint_states` and the wrist wrench as serialized messages and publishes
+its joint command from a serialized template. rclpy's conversion between CDR and Python
+message objects (a Python object per field, each set through a checking property) cost
+the loop about 45 us per joint state, 15 us per wrench and 10 us per command in the
+running graph, a third of its cycle; reading the few numbers it needs with `numpy`
+costs a few microseconds.
+
+Only what the loop reads is decoded: the header stamp, the joint names and positions of
+a `sensor_msgs/JointState`, the six numbers of a `geometry_msgs/WrenchStamped`. The
+layout is plain CDR (XCDR1) as ROS 2 middlewares write it: a 4-byte encapsulation
+header, then the fields with each primitive aligned to its size from the end of that
+header. Messages in any other encapsulation (big-endian, say) are decoded by rclpy
+instead, so every valid message is read, only slower. `tests/test_serialized.py` checks
+both against rclpy's own serialization.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+CDR_LITTLE_ENDIAN = b'\x00\x01'  # the encapsulation identifier of plain little-endian CDR
+HEADER = 4                       # encapsulation bytes before the aligned body
+_UINT32 = np.dtype('<u4')
+_FLOAT64 = np.dtype('<f8')
+
+
+class DecodeError(ValueError):
+    """A message too short or inconsistent for its type."""
+
+
+def _uint32(raw: bytes, offset: int) -> int:
+    if offset + 4 > len(raw):
+        raise DecodeError(f'message ends at byte {len(raw)}, inside a field at {offset}')
+    return int.from_bytes(raw[offset:offset + 4], 'little')
+
+
+def _align(offset: int, size: int) -> int:
+    """`offset` (absolute) moved up to the next multiple of `size` within the body."""
+    return HEADER + -(-(offset - HEADER) // size) * size
+
+
+def _skip_string(raw: bytes, offset: int) -> int:
+    """The offset after the CDR string at `offset` (length with its NUL, then the bytes)."""
+    offset = _align(offset, 4)
+    return offset + 4 + _uint32(raw, offset)
+
+
+def _stamp_ns(raw: bytes) -> int:
+    """The header stamp (builtin_interfaces/Time: int32 sec, uint32 nanosec) in ns."""
+    sec = int.from_bytes(raw[HEADER:HEADER + 4], 'little', signed=True)
+    return sec * 1_000_000_000 + int.from_bytes(raw[HEADER + 4:HEADER + 8], 'little')
+
+
+class JointStateReader:
+    """Stamps and positions of `joint_names` from serialized `sensor_msgs/JointState`s.
+
+    A driver sends the same names every time: the bytes from the frame id to the count of
+    positions are remembered with the order that maps the positions onto `joint_names`,
+    and a message whose bytes there match is read with one `numpy.frombuffer`.
+    """
+
+    def __init__(self, joint_names: tuple[str, ...] | list[str]) -> None:
+        self.joint_names = tuple(joint_names)
+        # (bytes from the frame id to the position count, offset of the positions, their
+        # count, the message's index of each joint)
+        self._layout: tuple[bytes, int, int, np.ndarray] | None = None
+
+    def read(self, raw: bytes) -> tuple[int, np.ndarray]:
+        """(header stamp in ns, positions in `joint_names` order).
+
+        Raises DecodeError (a ValueError) when the message is malformed or lacks a joint;
+        the positions are returned as sent, NaN included: checking them is the caller's.
+        """
+        if raw[:2] != CDR_LITTLE_ENDIAN:
+            return self._read_message(deserialize_message(raw, JointState))
+        layout = self._layout
+        if layout is None or raw[HEADER + 8:HEADER + 8 + len(layout[0])] != layout[0]:
+            layout = self._layout = self._learn_layout(raw)
+        _, offset, count, order = layout
+        if offset + 8 * count > len(raw):
+            raise DecodeError(f'joint state of {len(raw)} bytes ends inside its positions')
+        positions = np.frombuffer(raw, _FLOAT64, count, offset)
+        return _stamp_ns(raw), positions[order]
+
+    def _learn_layout(self, raw: bytes) -> tuple[bytes, int, int, np.ndarray]:
+        offset = _skip_string(raw, HEADER + 8)  # the frame id
+        offset = _align(offset, 4)
+        name_count = _uint32(raw, offset)
+        if name_count > len(raw):
+            raise DecodeError(f'joint state claims {name_count} names in {len(raw)} bytes')
+        offset += 4
+        names = []
+        for _ in range(name_count):
+            offset = _align(offset, 4)
+            length = _uint32(raw, offset)
+            names.append(raw[offset + 4:offset + 3 + length].decode('utf-8', 'replace'))
+            offset += 4 + length
+        order = self._order(names)
+        offset = _align(offset, 4)
+        count = _uint32(raw, offset)
+        if count != name_count:
+            raise DecodeError(f'joint state has {count} positions for {name_count} names')
+        return raw[HEADER + 8:offset + 4], _align(offset + 4, 8), count, order
+
+    def _order(self, names: list[str]) -> np.ndarray:
+        missing = [name for name in self.joint_names if name not in names]
+        if missing:
+            raise DecodeError(f'joint state lacks the robot joints {missing}')
+        return np.array([names.index(name) for name in self.joint_names])
+
+    def _read_message(self, message: JointState) -> tuple[int, np.ndarray]:
+        order = self._order(list(message.name))
+        if len(message.position) != len(message.name):
+            raise DecodeError(f'joint state has {len(message.position)} positions for '
+                              f'{len(message.name)} names')
+        stamp = message.header.stamp
+        return (stamp.sec * 1_000_000_000 + stamp.nanosec,
+                np.asarray(message.position, dtype=float)[order])
+
+
+def read_wrench(raw: bytes) -> tuple[int, str, np.ndarray]:
+    """(header stamp in ns, frame id, [fx, fy, fz, tx, ty, tz]) of a serialized
+    `geometry_msgs/WrenchStamped`."""
+    if raw[:2] != CDR_LITTLE_ENDIAN:
+        message = deserialize_message(raw, WrenchStamped)
+        f, t = message.wrench.force, message.wrench.torque
+        stamp = message.header.stamp
+        return (stamp.sec * 1_000_000_000 + stamp.nanosec, message.header.frame_id,
+                np.array([f.x, f.y, f.z, t.x, t.y, t.z]))
+    frame_start = HEADER + 12
+    frame_end = _skip_string(raw, HEADER + 8)
+    offset = _align(frame_end, 8)
+    if offset + 48 > len(raw):
+        raise DecodeError(f'wrench of {len(raw)} bytes ends inside its values')
+    frame = raw[frame_start:frame_end - 1].decode('utf-8', 'replace')
+    return _stamp_ns(raw), frame, np.frombuffer(raw, _FLOAT64, 6, offset).copy()
+
+
+class CommandWriter:
+    """Serialized `std_msgs/Float64MultiArray` commands of a fixed length.
+
+    The bytes rclpy serializes for a command of `size` zeros, with the data overwritten
+    in place: the layout (empty dimensions, then the data) never changes.
+    """
+
+    def __init__(self, size: int) -> None:
+        self._template = bytearray(serialize_message(Float64MultiArray(data=[0.0] * size)))
+        self._data_offset = len(self._template) - 8 * size
+        probe = np.arange(1.0, size + 1.0)
+        serialized = serialize_message(Float64MultiArray(data=probe.tolist()))
+        if serialized[self._data_offset:] != probe.tobytes() or \
+                len(serialized) != len(self._template):
+            raise RuntimeError('unexpected CDR layout of std_msgs/Float64MultiArray')
+        self.size = size
+
+    def write(self, values: np.ndarray) -> bytes:
+        values = np.asarray(values, dtype=_FLOAT64)
+        if values.shape != (self.size,):
+            raise ValueError(f'a command has {self.size} values, got shape {values.shape}')
+        self._template[self._data_offset:] = values.tobytes()
+        return bytes(self._template)

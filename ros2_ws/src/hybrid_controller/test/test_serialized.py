@@ -1,0 +1,120 @@
+"""The loop's CDR fast paths read and write exactly what rclpy's serialization does."""
+
+import struct
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from hybrid_controller.serialized import (CommandWriter, DecodeError, JointStateReader,
+                                          read_wrench)
+
+JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+          'wrist_2_joint', 'wrist_3_joint')
+
+
+def joint_state(names, positions, frame='', sec=12, nanosec=345, velocity=(), effort=()):
+    message = JointState(name=list(names), position=list(positions), velocity=list(velocity),
+                         effort=list(effort))
+    message.header.frame_id = frame
+    message.header.stamp.sec, message.header.stamp.nanosec = sec, nanosec
+    return serialize_message(message)
+
+
+def big_endian_joint_state(names, positions, sec=3, nanosec=4) -> bytes:
+    """A JointState as a big-endian CDR writer sends it (rclpy here only writes
+    little-endian): field by field, each primitive aligned to its size in the body."""
+    body = bytearray()
+
+    def put(fmt, value, size):
+        body.extend(b'\0' * (-len(body) % size))
+        body.extend(struct.pack('>' + fmt, value))
+
+    def put_string(text):
+        put('I', len(text) + 1, 4)
+        body.extend(text.encode() + b'\0')
+
+    put('i', sec, 4)
+    put('I', nanosec, 4)
+    put_string('')
+    put('I', len(names), 4)
+    for name in names:
+        put_string(name)
+    put('I', len(positions), 4)
+    for value in positions:
+        put('d', float(value), 8)
+    put('I', 0, 4)  # velocity
+    put('I', 0, 4)  # effort
+    return b'\x00\x00\x00\x00' + bytes(body)
+
+
+def test_joint_states_read_like_rclpy_for_any_frame_names_order_and_stamp():
+    rng = np.random.default_rng(0)
+    reader = JointStateReader(JOINTS)
+    for trial in range(200):
+        order = rng.permutation(len(JOINTS))
+        extra = ['gripper_finger'] if trial % 3 == 0 else []
+        names = [JOINTS[i] for i in order] + extra
+        positions = rng.normal(size=len(names))
+        frame = 'x' * int(rng.integers(0, 9))
+        sec, nanosec = int(rng.integers(-5, 2**31 - 1)), int(rng.integers(0, 10**9))
+        raw = joint_state(names, positions, frame, sec, nanosec,
+                          velocity=rng.normal(size=len(names)) if trial % 2 else ())
+        stamp, q = reader.read(raw)
+        assert stamp == sec * 10**9 + nanosec
+        expected = np.array([positions[names.index(name)] for name in JOINTS])
+        np.testing.assert_array_equal(q, expected)
+
+
+def test_joint_state_faults_are_named():
+    reader = JointStateReader(JOINTS)
+    with pytest.raises(DecodeError, match='lacks the robot joints'):
+        reader.read(joint_state(JOINTS[:5], np.zeros(5)))
+    with pytest.raises(DecodeError, match='5 positions for 6 names'):
+        reader.read(joint_state(JOINTS, np.zeros(5)))
+    raw = joint_state(JOINTS, np.arange(6.0))
+    reader.read(raw)  # learns the layout: the cached path must catch truncation too
+    for cut in (len(raw) - 20, 60, 40, 20, 6):  # into the positions, names, frame id
+        with pytest.raises(DecodeError):
+            reader.read(raw[:cut])
+    _, q = reader.read(joint_state(JOINTS, [np.nan] + [0.0] * 5))
+    assert np.isnan(q[0])  # values pass as sent: the controller checks them
+
+
+def test_other_encapsulations_are_read_through_rclpy():
+    reader = JointStateReader(JOINTS)
+    names = list(reversed(JOINTS))
+    stamp, q = reader.read(big_endian_joint_state(names, np.arange(6.0), 3, 4))
+    assert stamp == 3_000_000_004
+    np.testing.assert_array_equal(q, np.arange(6.0)[::-1])
+    with pytest.raises(DecodeError, match='lacks the robot joints'):
+        reader.read(big_endian_joint_state(names[:5], np.arange(5.0)))
+
+
+def test_wrenches_read_like_rclpy():
+    rng = np.random.default_rng(1)
+    for frame in ('', 'tool0', 'base_link', 'a' * 13):
+        values = rng.normal(size=6) * 50
+        message = WrenchStamped()
+        message.header.frame_id = frame
+        message.header.stamp.sec, message.header.stamp.nanosec = 7, 999_999_999
+        f, t = message.wrench.force, message.wrench.torque
+        f.x, f.y, f.z, t.x, t.y, t.z = map(float, values)
+        stamp, read_frame, wrench = read_wrench(serialize_message(message))
+        assert (stamp, read_frame) == (7_999_999_999, frame)
+        np.testing.assert_array_equal(wrench, values)
+    with pytest.raises(DecodeError):
+        read_wrench(serialize_message(WrenchStamped())[:30])
+
+
+def test_commands_deserialize_to_the_values_written():
+    writer = CommandWriter(6)
+    for values in (np.zeros(6), np.array([0.1, -2.0, 3.5, np.pi, -1e-9, 6.0])):
+        message = deserialize_message(writer.write(values), Float64MultiArray)
+        np.testing.assert_array_equal(np.array(message.data), values)
+        assert len(message.layout.dim) == 0
+    with pytest.raises(ValueError, match='6 values'):
+        writer.write(np.zeros(5))
