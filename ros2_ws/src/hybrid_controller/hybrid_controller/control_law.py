@@ -188,37 +188,45 @@ class HybridControlLaw:
         self.bias = np.asarray(wrench_tool, dtype=float) - self.gravity_wrench(base_R_tool)
         self.filtered_wrench = None
 
-    def compensated_wrench(self, wrench_tool: np.ndarray, base_R_tool: np.ndarray
-                           ) -> np.ndarray:
-        """Bias- and gravity-compensated wrench in the base frame (force, torque), unfiltered."""
-        tool = np.asarray(wrench_tool, dtype=float) - self.bias - self.gravity_wrench(base_R_tool)
-        return (tool.reshape(2, 3) @ base_R_tool.T).reshape(6)  # force and torque rotated
+    def sense(self, wrench_tool: np.ndarray, base_R_tool: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """A wrist reading into the filter; the reading and the filter's output, both bias-
+        and gravity-compensated, in the base frame (force, torque).
 
-    def external_wrench(self, wrench_tool: np.ndarray, base_R_tool: np.ndarray) -> np.ndarray:
-        """The compensated wrench through the low-pass filter: what the law acts on."""
+        The law acts on the filtered wrench; safety limits check the unfiltered one (the
+        filter would delay a hold by cycles).
+        """
+        wrench_tool = np.asarray(wrench_tool, dtype=float)
         if self.filtered_wrench is None:
-            self.filtered_wrench = np.array(wrench_tool, dtype=float)
+            self.filtered_wrench = wrench_tool.copy()
         else:
             self.filtered_wrench += self._filter_alpha * (wrench_tool - self.filtered_wrench)
-        return self.compensated_wrench(self.filtered_wrench, base_R_tool)
+        # Both at once: one compensation, one rotation of their forces and torques.
+        tool = np.array((wrench_tool, self.filtered_wrench)) - (
+            self.bias + self.gravity_wrench(base_R_tool))
+        base = (tool.reshape(4, 3) @ base_R_tool.T).reshape(2, 6)
+        return base[0], base[1]
 
     def step(self, q_measured: np.ndarray, wrench_tool: np.ndarray | None,
              reference: Reference, base_T_tool: np.ndarray | None = None,
-             guidance_force: np.ndarray | None = None) -> CycleOutput:
+             guidance_force: np.ndarray | None = None,
+             external: np.ndarray | None = None) -> CycleOutput:
         """One cycle; without a wrench (None) the law only tracks the reference.
 
         `base_T_tool`: the measured tool pose, if the caller has computed it already.
         `guidance_force`: a guidance handle's reading (base frame, N): the admittance then
         yields to it alone, while the force axes keep regulating the wrist's force.
+        `external`: the filtered wrench `sense` returned for this cycle's reading, if the
+        caller has sensed it already (`wrench_tool` is then not read).
         """
         if self.q_command is None:
             raise RuntimeError('reset() the law from the measured joints before stepping')
         gains, dt = self.gains, self.dt
         if base_T_tool is None:
             base_T_tool = self.kinematics.frame_pose(q_measured, self.frame)
-        external = (np.zeros(6) if wrench_tool is None else
-                    self.external_wrench(np.asarray(wrench_tool, dtype=float),
-                                         base_T_tool[:3, :3]))
+        if external is None:
+            external = (np.zeros(6) if wrench_tool is None else
+                        self.sense(wrench_tool, base_T_tool[:3, :3])[1])
         if reference.expected_wrench is not None:
             external = external - reference.expected_wrench
         base_R_task = reference.base_R_task

@@ -507,17 +507,18 @@ class HybridControllerNode(Node):
         if jump:
             self._hold(jump, latched=True)
             return False
+        external = None
         if inputs.wrench is not None:
             # The limit applies to each raw sample: the filter would delay a hold by cycles.
-            excess = self.monitor.check_wrench(self.law.compensated_wrench(
-                inputs.wrench, base_T_tool[:3, :3]))
+            reading, external = self.law.sense(inputs.wrench, base_T_tool[:3, :3])
+            excess = self.monitor.check_wrench(reading)
             if excess:
                 self._hold(excess, latched=True)
                 return False
         out = self.law.step(inputs.q, inputs.wrench, Reference(
             sample.position, sample.rotation, sample.velocity,
             force_setpoint=self.config.force_setpoint), base_T_tool,
-            self._guidance_force(inputs, now, base_T_tool))
+            self._guidance_force(inputs, now, base_T_tool), external)
         self._send(out.q_command)
         if publish_state:
             self._state_queue.append(('correction', stamp, out.correction))

@@ -148,8 +148,11 @@ def test_payload_gravity_and_bias_are_compensated(kinematics):
     base_R_tool = kinematics.frame_pose(tilted)[:3, :3]
     pushed = law.gravity_wrench(base_R_tool) + bias
     pushed[:3] += base_R_tool.T @ np.array([4.0, 0.0, 0.0])  # plus a real 4 N push along x
-    external = law.external_wrench(pushed, base_R_tool)
-    assert np.allclose(external[:3], [4.0, 0.0, 0.0], atol=1e-9)
+    reading, filtered = law.sense(pushed, base_R_tool)
+    assert np.allclose(reading[:3], [4.0, 0.0, 0.0], atol=1e-9)
+    assert np.allclose(filtered, reading, atol=1e-9)  # the filter's first sample
+    reading, filtered = law.sense(pushed * 0.0, base_R_tool)  # the filter lags a step
+    assert not np.allclose(filtered, reading)
 
 
 def test_gains_are_validated():
