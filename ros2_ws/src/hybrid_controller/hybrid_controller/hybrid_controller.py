@@ -1,13 +1,16 @@
 """Node `hybrid_controller`: the 500 Hz hybrid position/force controller.
 
 A dedicated thread runs the control law (`control_law.py`) on a monotonic-clock schedule
-(never an executor timer), under SCHED_FIFO (`loop.realtime_priority`) where allowed:
-each cycle it takes the newest `/joint_states` and wrist wrench itself (from
-subscriptions of a second node, `hybrid_controller_loop`, that no executor spins),
-samples the reference, checks safety (`safety.py`) and sends joint position targets to
-the UR ROS 2 driver's `/forward_position_controller/commands`; a second thread, just
-below it in priority, publishes the tool pose and correction it queues. The node's
-executor keeps the reference, services, parameters and diagnostics. With `use_sim_time`
+(never an executor timer): each cycle it takes the newest `/joint_states` and wrist
+wrench itself, as CDR bytes (`serialized.py`), from subscriptions of a second node,
+`hybrid_controller_loop`, that no executor spins; samples the reference, checks safety
+(`safety.py`) and sends joint position targets to the UR ROS 2 driver's
+`/forward_position_controller/commands`; a second thread publishes the tool pose and
+correction it queues. The node's executor keeps the reference, services, parameters and
+diagnostics. The real-time settings (`loop.realtime_priority`, `loop.cpu`,
+`loop.cpu_dma_latency_us`; docs/HYBRID_CONTROLLER.md) put the three threads under
+SCHED_FIFO in that order, the loop on a CPU of its own, and the CPUs' idle states within
+a wake-up latency. With `use_sim_time`
 the loop steps once per new `/joint_states` instead, so in the simulator's fast mode it
 runs in lockstep with the physics, at whatever speed the machine allows.
 
