@@ -96,7 +96,7 @@ class LoopStatistics:
     """The loop's timing over its last `WINDOW` cycles (60 s at 500 Hz).
 
     Ring buffers the loop thread writes in place: the summary (every second, on the executor
-    thread) is then two numpy percentiles, where turning lists of 30 000 floats into arrays
+    thread) is then a few order statistics, where turning lists of 30 000 floats into arrays
     held the GIL, and so stalled the loop, for about 12 ms each time.
     """
 
