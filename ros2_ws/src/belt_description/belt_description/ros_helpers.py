@@ -65,30 +65,6 @@ def request_realtime_priority(priority: int) -> str | None:
     return None
 
 
-def request_realtime_priority_of_other_threads(priority: int) -> str | None:
-    """SCHED_FIFO at `priority` for every thread of the process still under normal
-    scheduling, but the caller (the middleware's threads, say); why not, if refused.
-
-    Those threads hold locks that a real-time thread's take or publish waits for (a
-    reader's history, a reliable writer's heartbeats): preempted there by other
-    processes, they would keep it waiting for as long as those run.
-    """
-    if priority <= 0:
-        return None
-    me = threading.get_native_id()
-    try:
-        for task in os.listdir('/proc/self/task'):
-            tid = int(task)
-            try:
-                if tid != me and os.sched_getscheduler(tid) == os.SCHED_OTHER:
-                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-            except ProcessLookupError:
-                pass  # the thread ended meanwhile
-    except (AttributeError, OSError) as error:
-        return f'no SCHED_FIFO priority {priority} for the other threads ({error})'
-    return None
-
-
 def request_cpu(cpu: int) -> str | None:
     """Run the calling thread on `cpu` alone, and the process's other threads (and those
     they start later) on the others it may use; why not, if refused (Linux).

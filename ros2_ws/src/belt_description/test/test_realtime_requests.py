@@ -6,8 +6,7 @@ import threading
 
 import pytest
 
-from belt_description.ros_helpers import (CpuLatencyRequest, request_cpu,
-                                          request_realtime_priority_of_other_threads)
+from belt_description.ros_helpers import CpuLatencyRequest, request_cpu
 
 
 def test_no_request_changes_nothing():
@@ -65,32 +64,3 @@ def test_a_latency_request_is_held_until_closed_or_refused_with_the_reason():
     finally:
         request.close()
     assert not request.active
-
-
-def test_the_other_threads_get_a_fifo_priority_or_the_reason():
-    finish = threading.Event()
-    other = threading.Thread(target=finish.wait, args=(5.0,))
-    other.start()
-    result = {}
-    caller = threading.Thread(target=lambda: result.update(
-        refused=request_realtime_priority_of_other_threads(1),
-        caller=os.sched_getscheduler(0)))
-    try:
-        caller.start()
-        caller.join()
-        if result['refused'] is not None:  # no privilege: nothing may have changed
-            assert 'no SCHED_FIFO priority 1' in result['refused']
-            assert os.sched_getscheduler(other.native_id) == os.SCHED_OTHER
-            return
-        assert result['caller'] == os.SCHED_OTHER  # the caller keeps its own
-        for tid in (other.native_id, threading.get_native_id()):
-            assert os.sched_getscheduler(tid) == os.SCHED_FIFO
-            assert os.sched_getparam(tid).sched_priority == 1
-    finally:
-        for task in os.listdir('/proc/self/task'):
-            try:
-                os.sched_setscheduler(int(task), os.SCHED_OTHER, os.sched_param(0))
-            except OSError:
-                pass
-        finish.set()
-        other.join()

@@ -58,7 +58,6 @@ from belt_description.ros_helpers import (COMMAND_QOS, LATCHED_QOS, STATE_PUBLIS
                                           STATE_SUBSCRIBER_QOS, current_settings,
                                           CpuLatencyRequest, declare_settings, request_cpu,
                                           request_realtime_priority,
-                                          request_realtime_priority_of_other_threads,
                                           run_node)
 from hybrid_controller.control_law import HybridControlLaw, Reference
 from hybrid_controller.controller_config import (SETTINGS, ControllerConfig, build_config,
@@ -595,11 +594,8 @@ class HybridControllerNode(Node):
                         self.get_logger().error(f'publishing {kind} failed: {error!r}')
 
     def _run(self) -> None:
-        # The loop at N, the publisher thread at N-1, the executor's at N-2 (each sets its
-        # own), the middleware's threads at N-3.
-        priority = self.config.realtime_priority
-        for refused in (request_realtime_priority(priority), request_cpu(self.config.cpu),
-                        request_realtime_priority_of_other_threads(priority - 3)):
+        for refused in (request_realtime_priority(self.config.realtime_priority),
+                        request_cpu(self.config.cpu)):
             if refused:
                 self.get_logger().warn(f'control loop: {refused}')
         # The modules and the node are built: move their objects out of the garbage
