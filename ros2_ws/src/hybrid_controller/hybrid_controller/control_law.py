@@ -143,9 +143,8 @@ class HybridControlLaw:
     def set_gains(self, gains: ControlGains) -> None:
         self.gains = gains
         self._filter_alpha = 1.0 - math.exp(-2.0 * math.pi * gains.wrench_cutoff_hz * self.dt)
-        self._position_axes = gains.selection == 1.0
         # Per task axis as plain floats: the axes' scalar dynamics run on these.
-        self._axes = tuple(zip(self._position_axes.tolist(), gains.mass.tolist(),
+        self._axes = tuple(zip((gains.selection == 1.0).tolist(), gains.mass.tolist(),
                                gains.damping.tolist(), gains.stiffness.tolist(),
                                gains.force_kp.tolist(), gains.force_ki.tolist()))
         self._ik_damping_matrix = gains.ik_damping ** 2 * np.eye(6)

@@ -294,8 +294,7 @@ class HybridControllerNode(Node):
         except ValueError as error:  # malformed, or without a robot joint
             inputs.q_problem = str(error)
             return
-        inputs.q_problem = (None if np.isfinite(q).all()
-                            else 'joint state holds NaN or infinite values')
+        inputs.q_problem = vector_problem('joint state', q, len(self.joint_names))
         if inputs.q_problem is None:
             inputs.q, inputs.q_time = q, stamp_ns * 1e-9 if self.sim_time else arrival
 
@@ -306,8 +305,7 @@ class HybridControllerNode(Node):
         except ValueError as error:
             inputs.wrench_problem = f'wrench: {error}'
             return
-        inputs.wrench_problem = (None if np.isfinite(wrench).all()
-                                 else 'wrench holds NaN or infinite values')
+        inputs.wrench_problem = vector_problem('wrench', wrench, 6)
         if inputs.wrench_problem is None:
             inputs.wrench = wrench
             inputs.wrench_time = stamp_ns * 1e-9 if self.sim_time else arrival
@@ -473,13 +471,10 @@ class HybridControllerNode(Node):
                 requests, self._requests = self._requests, []
                 reference, serial = self._reference, self._reference_serial
             self._handle_requests(requests, reference, serial)
-        fault = inputs.q_problem or inputs.wrench_problem
-        if fault is None:
-            fault = (self.monitor.check_inputs(now, inputs.q, inputs.q_time, inputs.wrench,
-                                               inputs.wrench_time, self.config.require_wrench)
-                     if inputs.q is None or inputs.wrench is None else
-                     self.monitor.check_ages(now, inputs.q_time, inputs.wrench_time,
-                                             self.config.require_wrench))
+        # The readers checked each sample's values: what is left is whether they are fresh.
+        fault = (inputs.q_problem or inputs.wrench_problem
+                 or self.monitor.check_ages(now, inputs.q_time, inputs.wrench_time,
+                                            self.config.require_wrench))
         self._cycle_count += 1
         publish_state = self._cycle_count % self.config.state_divider == 0
         stamp = self._stamp_ns() if publish_state else 0

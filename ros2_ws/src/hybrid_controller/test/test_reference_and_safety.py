@@ -53,6 +53,9 @@ def test_safety_checks_say_why_they_hold():
     assert '12.0 ms old' in monitor.check_inputs(1.0, q, 0.988, wrench, 0.995)
     assert 'wrench is 20.0 ms old' in monitor.check_inputs(1.0, q, 0.995, wrench, 0.980)
     assert monitor.check_inputs(1.0, q, 0.995, None, None, require_wrench=False) is None
+    assert monitor.check_ages(1.0, None, 0.995) == 'no joint state received'
+    assert monitor.check_ages(1.0, 0.995, None) == 'no wrench received'
+    assert monitor.check_ages(1.0, 0.995, None, require_wrench=False) is None
     assert monitor.check_wrench(np.array([0, 0, 79.0, 0, 0, 0])) is None
     assert 'force z -81.0 N' in monitor.check_wrench(np.array([0, 0, -81.0, 0, 0, 0]))
     assert 'torque y' in monitor.check_wrench(np.array([0, 0, 0, 0, 9.0, 0]))
