@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib
 import math
 import os
+import signal
 import struct
 import sys
 import threading
@@ -123,6 +124,26 @@ class CpuLatencyRequest:
             self._fd = None
 
 
+def _let_spin_return(signum: int, frame: object) -> None:
+    # rclpy's own SIGINT handler, which runs before this one, has already shut the context
+    # down, so the executor leaves spin by itself. A second SIGINT interrupts whatever
+    # still hangs, as Python's default handler would.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def init_rclpy(args: list[str] | None = None) -> None:
+    """rclpy.init, with SIGINT only shutting the context down, not raising anywhere.
+
+    rclpy's handler chains to the one it replaced; Python's default raises
+    KeyboardInterrupt on whatever line the main thread is at. Inside the executor's
+    ThreadPoolExecutor.submit, between a new worker's start and its registration, that
+    leaves a worker the interpreter's exit waits for forever: 2 exits in 60 of a
+    policy_server hung so until SIGKILL. Installed before rclpy.init, so rclpy chains to it.
+    """
+    signal.signal(signal.SIGINT, _let_spin_return)
+    rclpy.init(args=args)
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
              threads: int = 1) -> int:
     """Create the node, spin it until SIGINT or shutdown, and clean up (Jazzy idiom).
@@ -132,7 +153,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     A configuration or parameter error is reported on stderr as one line and gives exit
     code 2 instead of a traceback.
     """
-    rclpy.init(args=args)
+    init_rclpy(args)
     node = None
     try:
         node = make_node()

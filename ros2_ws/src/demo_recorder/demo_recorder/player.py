@@ -31,7 +31,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from rosgraph_msgs.msg import Clock
 
 from belt_description.config import ConfigError
-from belt_description.ros_helpers import message_class
+from belt_description.ros_helpers import init_rclpy, message_class
 
 from demo_recorder.bag_reader import BagReadError, read_bag
 from demo_recorder.playback import CLOCK_TOPIC, OfferedQos, offer_qos, plan_playback
@@ -166,7 +166,7 @@ class PlayerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Play the bag and exit 0 when done; a bad bag or parameter exits 2 with one line."""
-    rclpy.init(args=args)
+    init_rclpy(args)
     node = playback = None
     try:
         node = PlayerNode()

@@ -1,0 +1,60 @@
+"""SIGINT stops a node by shutting its context down, never by an exception on a random line.
+
+Each case runs in its own interpreter: signal handlers and rclpy's context are per process.
+"""
+
+import subprocess
+import sys
+import textwrap
+
+TIMEOUT = 30.0  # s, for an interpreter that imports rclpy
+
+
+def run(script: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-c', textwrap.dedent(script)], capture_output=True,
+                          text=True, timeout=TIMEOUT)
+
+
+def test_a_first_sigint_shuts_the_context_down_and_a_second_one_interrupts():
+    result = run('''
+        import os, signal, time
+        import rclpy
+        from belt_description.ros_helpers import init_rclpy
+        init_rclpy()
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.2)  # Python runs its handler between two bytecodes of the main thread
+        print('ok after the first:', rclpy.ok())
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5.0)
+        except KeyboardInterrupt:
+            print('the second raised KeyboardInterrupt')
+    ''')
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines() == ['ok after the first: False',
+                                          'the second raised KeyboardInterrupt']
+
+
+def test_a_node_on_a_thread_pool_exits_cleanly_when_sigint_lands_mid_callback():
+    # The executor hands each timer callback to its ThreadPoolExecutor; a KeyboardInterrupt
+    # inside that hand-over used to leave a worker the interpreter's exit waited for.
+    result = run('''
+        import os, signal
+        from rclpy.node import Node
+        from belt_description.ros_helpers import run_node
+
+        class Busy(Node):
+            def __init__(self):
+                super().__init__('sigint_probe')
+                self.calls = 0
+                self.create_timer(0.002, self.tick)
+
+            def tick(self):
+                self.calls += 1
+                if self.calls == 50:
+                    os.kill(os.getpid(), signal.SIGINT)
+
+        raise SystemExit(run_node(Busy, threads=2))
+    ''')
+    assert result.returncode == 0, result.stderr
+    assert 'Traceback' not in result.stderr
