@@ -102,7 +102,7 @@ def test_policy_server_generates_paths_and_refuses_bad_requests(ros_node, tmp_pa
         unreachable = home.copy()
         unreachable[:3, 3] = [3.0, 0.0, 0.0]
         bad["out of the robot's reach"] = request_for(pulley, unreachable)
-        bad['no /joint_states received within 2 s'] = request_for(pulley)
+        bad['no /joint_states received within 5 s'] = request_for(pulley)
         for reason, request in bad.items():
             assert len(call(ros_node, request).poses) == 0, reason
 

@@ -34,13 +34,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 from belt_description.kinematics import IkOptions, Kinematics
 from belt_description.messages import joint_path_to_message, path_message, pose_to_matrix
-from belt_description.ros_helpers import LATCHED_QOS, JointStateMonitor, run_node
+from belt_description.ros_helpers import (FIRST_JOINT_STATE_WAIT, LATCHED_QOS, JointStateMonitor,
+                                         run_node)
 from bc_policy.model import Policy
 from bc_policy.rollout import PathGenerationError, generate
 
 # A /joint_states sample older than this is not the robot's current configuration.
 JOINT_STATE_MAX_AGE = 1.0  # s
-JOINT_STATE_WAIT = 2.0     # s a request without a start waits for the first state
 QUATERNION_NORM_TOLERANCE = 1e-3
 
 
@@ -91,7 +91,7 @@ class PolicyServerNode(Node):
         """(base_T_start, IK seed) for the request's start."""
         if not start.header.frame_id:
             try:
-                q = self.joint_states.current(JOINT_STATE_MAX_AGE, wait=JOINT_STATE_WAIT)
+                q = self.joint_states.current(JOINT_STATE_MAX_AGE, wait=FIRST_JOINT_STATE_WAIT)
             except LookupError as error:
                 raise PathGenerationError(f'no start pose given and {error}') from None
             return self.kinematics.frame_pose(q), q

@@ -20,7 +20,8 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy import ok as context_ok
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (Executor, ExternalShutdownException, MultiThreadedExecutor,
+                              SingleThreadedExecutor)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -124,23 +125,38 @@ class CpuLatencyRequest:
             self._fd = None
 
 
-def _let_spin_return(signum: int, frame: object) -> None:
-    # rclpy's own SIGINT handler, which runs before this one, has already shut the context
-    # down, so the executor leaves spin by itself. A second SIGINT interrupts whatever
-    # still hangs, as Python's default handler would.
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+# How long the SIGINT handler waits for rclpy's signal thread to shut the context down.
+SIGINT_SHUTDOWN_WAIT = 1.0  # s
+# The executor run_node spins, for the SIGINT handler to wake.
+_spinning: Executor | None = None
+
+
+def _on_sigint(signum: int, frame: object) -> None:
+    # rclpy's handler, which chains to this one, leaves it to a thread of its own to trigger
+    # the executors' SIGINT guard conditions and shut the context down. An executor that
+    # the guard woke before the context was down goes back to waiting, and with nothing
+    # else due (a node on /clock after the simulator stopped) it never wakes again. So wait
+    # for the context to go down, then wake the executor: it sees that and leaves spin.
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # a second SIGINT interrupts
+    deadline = time.monotonic() + SIGINT_SHUTDOWN_WAIT
+    while context_ok() and time.monotonic() < deadline:
+        time.sleep(0.001)
+    if context_ok():
+        raise KeyboardInterrupt  # rclpy did not shut down: stop as Python would
+    if _spinning is not None:
+        _spinning.wake()
 
 
 def init_rclpy(args: list[str] | None = None) -> None:
-    """rclpy.init, with SIGINT only shutting the context down, not raising anywhere.
+    """rclpy.init, with SIGINT shutting the context down instead of raising anywhere.
 
-    rclpy's handler chains to the one it replaced; Python's default raises
+    rclpy's handler chains to the one it replaced, and Python's default raises
     KeyboardInterrupt on whatever line the main thread is at. Inside the executor's
     ThreadPoolExecutor.submit, between a new worker's start and its registration, that
-    leaves a worker the interpreter's exit waits for forever: 2 exits in 60 of a
-    policy_server hung so until SIGKILL. Installed before rclpy.init, so rclpy chains to it.
+    leaves a worker the interpreter's exit waits for forever (a policy_server hung so in 3
+    of 85 stops). Installed before rclpy.init, so that rclpy chains to it.
     """
-    signal.signal(signal.SIGINT, _let_spin_return)
+    signal.signal(signal.SIGINT, _on_sigint)
     rclpy.init(args=args)
 
 
@@ -153,16 +169,15 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     A configuration or parameter error is reported on stderr as one line and gives exit
     code 2 instead of a traceback.
     """
+    global _spinning
     init_rclpy(args)
     node = None
     try:
         node = make_node()
-        if threads > 1:
-            executor = MultiThreadedExecutor(num_threads=threads)
-            executor.add_node(node)
-            executor.spin()
-        else:
-            rclpy.spin(node)
+        _spinning = (MultiThreadedExecutor(num_threads=threads) if threads > 1
+                     else SingleThreadedExecutor())
+        _spinning.add_node(node)
+        _spinning.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, ValueError, InvalidParameterValueException) as error:
@@ -176,6 +191,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         if context_ok():
             raise
     finally:
+        _spinning = None
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -207,6 +223,11 @@ def current_settings(node: Node, settings: Mapping[str, Setting]) -> dict[str, A
             value = list(value)
         values[name] = check_setting(f'parameters of {node.get_name()}', name, setting, value)
     return values
+
+
+# How long a request without a start waits for a node's first /joint_states. Right after
+# start-up, discovery on a loaded 2-core machine took over 2 s (seen in CI).
+FIRST_JOINT_STATE_WAIT = 5.0  # s
 
 
 class JointStateMonitor:

@@ -3,9 +3,11 @@
 Each case runs in its own interpreter: signal handlers and rclpy's context are per process.
 """
 
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 TIMEOUT = 30.0  # s, for an interpreter that imports rclpy
 
@@ -58,3 +60,36 @@ def test_a_node_on_a_thread_pool_exits_cleanly_when_sigint_lands_mid_callback():
     ''')
     assert result.returncode == 0, result.stderr
     assert 'Traceback' not in result.stderr
+
+
+def test_a_node_with_nothing_due_leaves_spin_on_sigint_every_time():
+    # On sim time with no /clock nothing but the SIGINT wakes the executor; woken before
+    # the context was down, it used to go back to waiting for good.
+    script = textwrap.dedent('''
+        import sys
+        from rclpy.node import Node
+        from belt_description.ros_helpers import run_node
+
+        class Idle(Node):
+            def __init__(self):
+                super().__init__('sigint_idle_probe')
+                self.create_timer(1.0, lambda: None)  # on a sim clock that never runs
+                print('spinning', flush=True)
+
+        raise SystemExit(run_node(Idle, ['--ros-args', '-p', 'use_sim_time:=true']))
+    ''')
+    exits = []
+    for _ in range(10):
+        process = subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True)
+        assert process.stdout.readline() == 'spinning\n'
+        time.sleep(0.1)
+        process.send_signal(signal.SIGINT)
+        started = time.monotonic()
+        try:
+            exits.append((process.wait(5.0), time.monotonic() - started))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            exits.append((process.wait(), float('inf')))
+    assert [code for code, _ in exits] == [0] * 10, exits
+    assert max(seconds for _, seconds in exits) < 2.0, exits

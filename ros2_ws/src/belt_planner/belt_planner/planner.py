@@ -40,8 +40,8 @@ from belt_description.bags import BagError
 from belt_description.config import ConfigError
 from belt_description.kinematics import IkOptions
 from belt_description.messages import joint_path_to_message, path_message, pose_to_matrix
-from belt_description.ros_helpers import (LATCHED_QOS, JointStateMonitor, current_settings,
-                                          declare_settings, run_node)
+from belt_description.ros_helpers import (FIRST_JOINT_STATE_WAIT, LATCHED_QOS, JointStateMonitor,
+                                         current_settings, declare_settings, run_node)
 from belt_planner.batch import forces_message, generate_batch
 from belt_planner.offline_planner import OfflinePlanner
 from belt_planner.planner_config import (SETTINGS, PlannerConfig, build_config,
@@ -53,7 +53,6 @@ MAX_AXIS_TILT = np.radians(5.0)
 QUATERNION_NORM_TOLERANCE = 1e-3
 # A /joint_states sample older than this is not the robot's current configuration.
 JOINT_STATE_MAX_AGE = 1.0  # s
-JOINT_STATE_WAIT = 2.0     # s a request without a start waits for the first state
 
 
 class PlannerNode(Node):
@@ -91,7 +90,7 @@ class PlannerNode(Node):
 
     def _current_configuration(self) -> np.ndarray:
         try:
-            return self.joint_states.current(JOINT_STATE_MAX_AGE, wait=JOINT_STATE_WAIT)
+            return self.joint_states.current(JOINT_STATE_MAX_AGE, wait=FIRST_JOINT_STATE_WAIT)
         except LookupError as error:
             raise PlanningError(f'no start pose given and {error}') from None
 
