@@ -5,6 +5,7 @@ Kept apart from the pure modules of this package, which never import rclpy.
 
 from __future__ import annotations
 
+import _thread
 import importlib
 import math
 import os
@@ -19,7 +20,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy import ok as context_ok
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterValueException, NotInitializedException
 from rclpy.executors import (Executor, ExternalShutdownException, MultiThreadedExecutor,
                               SingleThreadedExecutor)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -125,39 +126,65 @@ class CpuLatencyRequest:
             self._fd = None
 
 
-# How long the SIGINT handler waits for rclpy's signal thread to shut the context down.
+# How long, after a SIGINT, rclpy's signal thread gets to shut the context down.
 SIGINT_SHUTDOWN_WAIT = 1.0  # s
-# The executor run_node spins, for the SIGINT handler to wake.
+# The executor run_node spins, for the SIGINT watcher to wake.
 _spinning: Executor | None = None
 
 
-def _on_sigint(signum: int, frame: object) -> None:
-    # rclpy's handler, which chains to this one, leaves it to a thread of its own to trigger
-    # the executors' SIGINT guard conditions and shut the context down. An executor that
-    # the guard woke before the context was down goes back to waiting, and with nothing
-    # else due (a node on /clock after the simulator stopped) it never wakes again. So wait
-    # for the context to go down, then wake the executor: it sees that and leaves spin.
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # a second SIGINT interrupts
-    deadline = time.monotonic() + SIGINT_SHUTDOWN_WAIT
-    while context_ok() and time.monotonic() < deadline:
-        time.sleep(0.001)
-    if context_ok():
-        raise KeyboardInterrupt  # rclpy did not shut down: stop as Python would
-    if _spinning is not None:
-        _spinning.wake()
+class _SigintWatcher:
+    """Wakes the executor once a SIGINT has shut the context down.
+
+    rclpy's handler, which chains to ours, leaves it to a thread of its own to trigger the
+    executors' SIGINT guard conditions and to shut the context down. An executor that the
+    guard woke before the context was down goes back to waiting, and with nothing else due
+    (a node on /clock after the simulator stopped) it never wakes again. So a thread waits
+    for the context to go down and then wakes the executor, which sees that and leaves
+    spin. Not the handler itself: it runs between two bytecodes of the main thread, which
+    may hold the context's lock (rclpy.ok) at that moment, and it must take no lock the
+    main thread can hold.
+    """
+
+    def __init__(self) -> None:
+        self.signalled = threading.Event()  # set only by the handler, waited on only here
+        threading.Thread(target=self._watch, name='sigint_watcher', daemon=True).start()
+
+    def on_sigint(self, signum: int, frame: object) -> None:
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # a second one interrupts
+        self.signalled.set()
+
+    def _watch(self) -> None:
+        self.signalled.wait()
+        deadline = time.monotonic() + SIGINT_SHUTDOWN_WAIT
+        while context_ok() and time.monotonic() < deadline:
+            time.sleep(0.001)
+        if context_ok():
+            _thread.interrupt_main()  # rclpy did not shut down: stop as Python would
+        elif _spinning is not None:
+            _spinning.wake()
+
+
+_sigint_watcher: _SigintWatcher | None = None
 
 
 def init_rclpy(args: list[str] | None = None) -> None:
-    """rclpy.init, with SIGINT shutting the context down instead of raising anywhere.
+    """rclpy.init, with a SIGINT shutting the context down instead of raising on any line.
 
     rclpy's handler chains to the one it replaced, and Python's default raises
     KeyboardInterrupt on whatever line the main thread is at. Inside the executor's
     ThreadPoolExecutor.submit, between a new worker's start and its registration, that
     leaves a worker the interpreter's exit waits for forever (a policy_server hung so in 3
-    of 85 stops). Installed before rclpy.init, so that rclpy chains to it.
+    of 85 stops). Our handler goes in before rclpy.init, so that rclpy chains to it; once
+    per process (a second signal.signal would replace rclpy's handler, which rclpy does
+    not install again).
     """
-    signal.signal(signal.SIGINT, _on_sigint)
+    global _sigint_watcher
+    if _sigint_watcher is None:
+        _sigint_watcher = _SigintWatcher()
+        signal.signal(signal.SIGINT, _sigint_watcher.on_sigint)
     rclpy.init(args=args)
+    if _sigint_watcher.signalled.is_set():
+        rclpy.try_shutdown()  # the SIGINT came before rclpy's handler was in place
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
@@ -183,11 +210,12 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     except (ConfigError, ValueError, InvalidParameterValueException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
-    except (_rclpy.RCLError, RuntimeError):
+    except (_rclpy.RCLError, RuntimeError, NotInitializedException):
         # SIGINT shuts the context down from rclpy's signal handler; if that lands while the
         # executor builds its wait set or takes a message, rclpy raises RCLError (or a
-        # pybind11 RuntimeError from the take) instead of ExternalShutdownException. That
-        # is a clean shutdown too; with the context still up it is a real error.
+        # pybind11 RuntimeError from the take) instead of ExternalShutdownException, and a
+        # node still being built gets NotInitializedException. That is a clean shutdown
+        # too; with the context still up it is a real error.
         if context_ok():
             raise
     finally:
@@ -261,8 +289,8 @@ class JointStateMonitor:
         then run in its own callback group of a multi-threaded executor).
         """
         deadline = time.monotonic() + wait
-        while self.q is None and time.monotonic() < deadline:
-            time.sleep(0.01)
+        while self.q is None and time.monotonic() < deadline and context_ok():
+            time.sleep(0.01)  # (not past a shutdown: the node is stopping)
         if self.q is None:
             raise LookupError('no /joint_states received' + (f' within {wait:.0f} s'
                                                               if wait else ' yet'))

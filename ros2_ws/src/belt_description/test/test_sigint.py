@@ -17,6 +17,21 @@ def run(script: str) -> subprocess.CompletedProcess:
                           text=True, timeout=TIMEOUT)
 
 
+def stop_once(script: str) -> tuple[int, float]:
+    """Run a node script until it prints 'spinning', SIGINT it: (exit code, s to exit)."""
+    process = subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.PIPE,
+                               stderr=subprocess.DEVNULL, text=True)
+    assert process.stdout.readline() == 'spinning\n'
+    time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    started = time.monotonic()
+    try:
+        return process.wait(5.0), time.monotonic() - started
+    except subprocess.TimeoutExpired:
+        process.kill()
+        return process.wait(), float('inf')
+
+
 def test_a_first_sigint_shuts_the_context_down_and_a_second_one_interrupts():
     result = run('''
         import os, signal, time
@@ -78,18 +93,32 @@ def test_a_node_with_nothing_due_leaves_spin_on_sigint_every_time():
 
         raise SystemExit(run_node(Idle, ['--ros-args', '-p', 'use_sim_time:=true']))
     ''')
-    exits = []
-    for _ in range(10):
-        process = subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.PIPE,
-                                   stderr=subprocess.PIPE, text=True)
-        assert process.stdout.readline() == 'spinning\n'
-        time.sleep(0.1)
-        process.send_signal(signal.SIGINT)
-        started = time.monotonic()
-        try:
-            exits.append((process.wait(5.0), time.monotonic() - started))
-        except subprocess.TimeoutExpired:
-            process.kill()
-            exits.append((process.wait(), float('inf')))
+    exits = [stop_once(script) for _ in range(10)]
+    assert [code for code, _ in exits] == [0] * 10, exits
+    assert max(seconds for _, seconds in exits) < 2.0, exits
+
+
+def test_sigint_while_the_main_thread_holds_the_contexts_lock_still_stops_the_node():
+    # Python runs the handler between two bytecodes of the main thread, which can be inside
+    # rclpy.ok() holding the context's lock: a handler that asked rclpy.ok() itself waited
+    # for that lock forever (7 of 10 stops of this node).
+    script = textwrap.dedent('''
+        import rclpy
+        from rclpy.node import Node
+        from belt_description.ros_helpers import run_node
+
+        class Polling(Node):
+            def __init__(self):
+                super().__init__('sigint_polling_probe')
+                self.create_timer(0.002, self.poll)
+                print('spinning', flush=True)
+
+            def poll(self):
+                for _ in range(500):
+                    rclpy.ok()
+
+        raise SystemExit(run_node(Polling))
+    ''')
+    exits = [stop_once(script) for _ in range(10)]
     assert [code for code, _ in exits] == [0] * 10, exits
     assert max(seconds for _, seconds in exits) < 2.0, exits

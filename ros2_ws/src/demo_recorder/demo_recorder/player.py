@@ -176,7 +176,7 @@ def main(args: list[str] | None = None) -> int:
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError:
+    except (_rclpy.RCLError, RuntimeError):
         if rclpy.ok():  # not the SIGINT shutdown race (see belt_description.ros_helpers)
             raise
     except (BagReadError, ConfigError, ValueError, InvalidParameterValueException) as error:
