@@ -176,12 +176,12 @@ def main(args: list[str] | None = None) -> int:
             rclpy.spin_once(node, timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (_rclpy.RCLError, RuntimeError):
-        if rclpy.ok():  # not the SIGINT shutdown race (see belt_description.ros_helpers)
-            raise
     except (BagReadError, ConfigError, ValueError, InvalidParameterValueException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
+    except (_rclpy.RCLError, RuntimeError):  # after BagReadError, itself a RuntimeError
+        if rclpy.ok():  # not the SIGINT shutdown race (see belt_description.ros_helpers)
+            raise
     finally:
         if node is not None:
             node.stop()
