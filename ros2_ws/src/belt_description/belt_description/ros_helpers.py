@@ -128,8 +128,6 @@ class CpuLatencyRequest:
 
 # How long, after a SIGINT, rclpy's signal thread gets to shut the context down.
 SIGINT_SHUTDOWN_WAIT = 1.0  # s
-# The executor run_node spins, for the SIGINT watcher to wake.
-_spinning: Executor | None = None
 
 
 class _SigintWatcher:
@@ -147,6 +145,7 @@ class _SigintWatcher:
 
     def __init__(self) -> None:
         self.signalled = threading.Event()  # set only by the handler, waited on only here
+        self.executor: Executor | None = None  # the one run_node spins
         threading.Thread(target=self._watch, name='sigint_watcher', daemon=True).start()
 
     def on_sigint(self, signum: int, frame: object) -> None:
@@ -160,8 +159,8 @@ class _SigintWatcher:
             time.sleep(0.001)
         if context_ok():
             _thread.interrupt_main()  # rclpy did not shut down: stop as Python would
-        elif _spinning is not None:
-            _spinning.wake()
+        elif self.executor is not None:
+            self.executor.wake()
 
 
 _sigint_watcher: _SigintWatcher | None = None
@@ -196,15 +195,15 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     A configuration or parameter error is reported on stderr as one line and gives exit
     code 2 instead of a traceback.
     """
-    global _spinning
     init_rclpy(args)
     node = None
     try:
         node = make_node()
-        _spinning = (MultiThreadedExecutor(num_threads=threads) if threads > 1
-                     else SingleThreadedExecutor())
-        _spinning.add_node(node)
-        _spinning.spin()
+        executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
+                    else SingleThreadedExecutor())
+        executor.add_node(node)
+        _sigint_watcher.executor = executor
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, ValueError, InvalidParameterValueException) as error:
@@ -219,7 +218,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         if context_ok():
             raise
     finally:
-        _spinning = None
+        _sigint_watcher.executor = None
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -287,6 +287,10 @@ class HybridControllerNode(Node):
             wait_set.wait(int(timeout * 1e9))
             return bool(wait_set.get_ready_entities('subscription'))
 
+    def _input_time(self, stamp_ns: int, arrival: float) -> float:
+        """A sample's time on the loop's clock: its stamp on sim time, else its arrival."""
+        return stamp_ns * 1e-9 if self.sim_time else arrival
+
     def _read_joint_state(self, raw: bytes, arrival: float) -> None:
         inputs = self._inputs
         try:
@@ -296,7 +300,7 @@ class HybridControllerNode(Node):
             return
         inputs.q_problem = vector_problem('joint state', q, len(self.joint_names))
         if inputs.q_problem is None:
-            inputs.q, inputs.q_time = q, stamp_ns * 1e-9 if self.sim_time else arrival
+            inputs.q, inputs.q_time = q, self._input_time(stamp_ns, arrival)
 
     def _read_wrench(self, raw: bytes, arrival: float) -> None:
         inputs = self._inputs
@@ -308,7 +312,7 @@ class HybridControllerNode(Node):
         inputs.wrench_problem = vector_problem('wrench', wrench, 6)
         if inputs.wrench_problem is None:
             inputs.wrench = wrench
-            inputs.wrench_time = stamp_ns * 1e-9 if self.sim_time else arrival
+            inputs.wrench_time = self._input_time(stamp_ns, arrival)
             self._recent_wrenches.append(wrench)
 
     def _read_guidance(self, raw: bytes, arrival: float) -> None:
@@ -329,7 +333,7 @@ class HybridControllerNode(Node):
             return
         inputs = self._inputs
         inputs.guidance_frame, inputs.guidance = frame, force
-        inputs.guidance_time = stamp_ns * 1e-9 if self.sim_time else arrival
+        inputs.guidance_time = self._input_time(stamp_ns, arrival)
 
     def _guidance_force(self, inputs: Inputs, now: float,
                         base_T_tool: np.ndarray) -> np.ndarray | None:
