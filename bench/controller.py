@@ -39,15 +39,16 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+from bench_output import write_figures
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from belt_description.process_graph import NodeProcess
+from belt_common.process_graph import NodeProcess
+from belt_common.qos import LATCHED_QOS, STATE_SUBSCRIBER_QOS
 from belt_description.robot import load_robot_config
-from belt_description.ros_helpers import LATCHED_QOS, STATE_SUBSCRIBER_QOS
 
 HERE = Path(__file__).resolve().parent
 REALTIME_PRIORITY = 80  # SCHED_FIFO for the loop (the node's default is 0, normal scheduling)
@@ -161,9 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         'load_average_before_after': [load_before, os.getloadavg()[0]],
         'seconds': args.seconds,
     }
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(figures, indent=2) + '\n')
-    print(json.dumps(figures, indent=2))
+    write_figures(args.json, figures)
     return 0
 
 

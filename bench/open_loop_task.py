@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
+from bench_output import write_figures
 
-from belt_description.kinematics import Kinematics
+from belt_common.kinematics import Kinematics
 from sim_bridge.seating import MotionVariant, run_motion
 from sim_bridge.truth import Randomisation, nominal_truth, sample_truth, true_board
 from sim_bridge.world import SimWorld
@@ -39,7 +39,8 @@ def summary(run) -> dict:
             'peak_tension_n': round(metrics['peak_tension_n'], 2),
             'small_coverage_rad': round(metrics['small_coverage_rad'], 3),
             'large_coverage_rad': round(metrics['large_coverage_rad'], 3),
-            'max_height_off_groove_plane_mm': round(1e3 * metrics['max_height_off_groove_plane_m'], 2)}
+            'max_height_off_groove_plane_mm': round(
+                1e3 * metrics['max_height_off_groove_plane_m'], 2)}
 
 
 def run_truth(world: SimWorld, kinematics: Kinematics, truth, plan_board=None,
@@ -97,7 +98,8 @@ def main() -> int:
             for length in (-1.0, 0.0, 1.0):
                 truth = dataclasses.replace(
                     nominal,
-                    axial_stiffness=nominal.axial_stiffness * (1 + stiffness * spread.stiffness_spread),
+                    axial_stiffness=nominal.axial_stiffness
+                    * (1 + stiffness * spread.stiffness_spread),
                     rest_length=nominal.rest_length * (1 + length * spread.rest_length_spread))
                 belt.append({'stiffness_factor': 1 + stiffness * spread.stiffness_spread,
                              'rest_length_m': truth.rest_length,
@@ -106,10 +108,9 @@ def main() -> int:
                       belt[-1]['success'], belt[-1]['peak_tension_n'], flush=True)
         result['belt_sweep'] = belt
     result['wall_time_s'] = round(time.monotonic() - started, 1)
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2))
-    print(json.dumps({'nominal': result['nominal'],
-                      'seeds': f"{result['seeds']['successes']}/{result['seeds']['runs']}"}))
+    write_figures(args.json, result, shown={
+        'nominal': result['nominal'],
+        'seeds': f"{result['seeds']['successes']}/{result['seeds']['runs']}"})
     return 0
 
 

@@ -15,13 +15,13 @@ Finally a 100-path batch is generated in worker processes and timed.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from bench_output import write_figures
 from scipy.optimize import minimize
 
 from belt_description.robot import load_robot_config
@@ -122,9 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         'batch_size': args.batch,
         'workers': args.workers,
     }
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(figures, indent=2) + '\n')
-    print(json.dumps(figures, indent=2))
+    write_figures(args.json, figures)
     return 0
 
 

@@ -23,21 +23,21 @@ Figures (the issue's targets in brackets):
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from bench_output import write_figures
 from scipy.spatial.transform import Rotation
 
-from belt_description.kinematics import Kinematics
-from belt_description.task_board import load_task_board
 from bc_policy import metrics, synthetic
 from bc_policy.policy_config import load_policy_config
 from bc_policy.rollout import generate
 from bc_policy.training import evaluate, stepped_path, train, training_set
+from belt_common.kinematics import Kinematics
+from belt_description.task_board import load_task_board
 
 
 def nearest_start_baseline(train_demos, validation_demos, config) -> float:
@@ -134,9 +134,7 @@ def main() -> int:
     figures['meets_targets'] = bool(figures['train_s'] <= 60.0
                                     and figures['inference_p99_ms'] <= 1.0
                                     and figures['path_generation_ms'] <= 50.0)
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(figures, indent=2))
-    print(json.dumps(figures, indent=2))
+    write_figures(args.json, figures)
     return 0
 
 

@@ -20,7 +20,7 @@ from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from belt_description.ros_helpers import STATE_PUBLISHER_QOS
+from belt_common.qos import STATE_PUBLISHER_QOS
 
 TOPICS = {'/joint_states': JointState,
           '/force_torque_sensor_broadcaster/wrench': WrenchStamped,

@@ -27,12 +27,12 @@ import time
 from pathlib import Path
 
 import rclpy
-from rosbags.rosbag2 import (CompressionFormat, CompressionMode, Reader, StoragePlugin,
-                             Writer)
+from bench_output import write_figures
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from std_srvs.srv import Trigger
 
-from belt_description.process_graph import NodeProcess
+from belt_common.process_graph import NodeProcess
 
 HERE = Path(__file__).resolve().parent
 
@@ -133,10 +133,7 @@ def main() -> int:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix='recorder_bench_') as scratch:
         result = run(args.duration, args.rate, Path(scratch))
-    text = json.dumps(result, indent=2)
-    print(text)
-    if args.json is not None:
-        args.json.write_text(text + '\n')
+    write_figures(args.json, result)
     ok = result['dropped'] == 0 and \
         result['write_msgs_per_s'] >= 0.5 * result['rosbags_writer_msgs_per_s']
     return 0 if ok else 1

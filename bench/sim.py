@@ -13,13 +13,13 @@ seed give bitwise identical joint and belt trajectories.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
+from bench_output import write_figures
 
-from belt_description.kinematics import Kinematics
+from belt_common.kinematics import Kinematics
 from sim_bridge.pull_test import PullSchedule, run
 from sim_bridge.truth import sample_truth
 from sim_bridge.world import SimWorld
@@ -106,9 +106,7 @@ def main() -> int:
         'wall_s': belt['wall_s'],
         'physics_rate_hz': 500,
     }
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))
+    write_figures(args.json, result)
     return 0
 
 

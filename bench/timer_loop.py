@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import rclpy
 
-from belt_description.ros_helpers import request_realtime_priority
+from belt_common.realtime import request_realtime_priority
 
 
 def main() -> int:

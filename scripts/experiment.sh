@@ -9,4 +9,4 @@ bash "$root/scripts/setup.sh"
 # shellcheck disable=SC1091
 source "$root/scripts/env.sh"
 cd "$root"
-exec "$root/ros2_ws/install/sim_bridge/lib/sim_bridge/experiment" "$@"
+exec "$root/ros2_ws/install/belt_experiment/lib/belt_experiment/experiment" "$@"

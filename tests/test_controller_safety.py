@@ -19,9 +19,9 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from belt_description.process_graph import NodeProcess
+from belt_common.process_graph import NodeProcess
+from belt_common.qos import COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS
 from belt_description.robot import load_robot_config
-from belt_description.ros_helpers import COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS
 
 REFERENCE_TOPIC = '/safety_test/trajectory'
 HOLD_LATENCY = 0.020  # s

@@ -12,20 +12,18 @@ import pytest
 import rclpy
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from belt_description.kinematics import IkOptions, Kinematics
-from belt_description.messages import joint_path_to_message, time_to_nanoseconds
-from belt_description.process_graph import NodeProcess
-from belt_description.ros_helpers import (LATCHED_QOS, STATE_PUBLISHER_QOS,
-                                          STATE_SUBSCRIBER_QOS)
+from bc_policy.metrics import distance_to_polyline
+from belt_common.kinematics import IkOptions, Kinematics
+from belt_common.messages import joint_path_to_message, time_to_nanoseconds
+from belt_common.process_graph import NodeProcess
+from belt_common.qos import LATCHED_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_QOS
+from belt_common.service_calls import set_parameters
 from belt_description.task_board import load_task_board
 from belt_planner.offline_planner import OfflinePlanner
 from belt_planner.planner_config import load_planner_config
-from bc_policy.metrics import distance_to_polyline
 
 REFERENCE_TOPIC = '/controller_test/reference'
 GRIPPER_MASS = 0.5  # kg below the wrist sensor (URDF gripper_link)
@@ -158,24 +156,6 @@ def test_a_10_N_push_moves_the_tool_by_the_admittance_prediction(graph, ros_node
         assert np.linalg.norm(before_next - before) < 1.5e-3
 
 
-def set_parameters(node, parameters):
-    request = SetParameters.Request()
-    for name, values in parameters.items():
-        kind = (ParameterType.PARAMETER_INTEGER_ARRAY if isinstance(values[0], int)
-                else ParameterType.PARAMETER_DOUBLE_ARRAY)
-        value = ParameterValue(type=kind)
-        if kind == ParameterType.PARAMETER_INTEGER_ARRAY:
-            value.integer_array_value = values
-        else:
-            value.double_array_value = values
-        request.parameters.append(Parameter(name=name, value=value))
-    client = node.create_client(SetParameters, '/hybrid_controller/set_parameters')
-    assert client.wait_for_service(timeout_sec=10.0)
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
-    return [result.successful for result in future.result().results]
-
-
 def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, ros_node):
     robot, logs = graph
     kinematics, board = robot.kinematics, load_task_board()
@@ -198,8 +178,9 @@ def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, r
                           - target[:3, 3]) < 1e-3:
             break
     # There, z becomes a force axis: press on the plate with 8 N.
-    assert set_parameters(ros_node, {'task.selection': [1, 1, 0],
-                                     'task.force_setpoint': [0.0, 0.0, 8.0]}) == [True, True]
+    results = set_parameters(ros_node, 'hybrid_controller', {
+        'task.selection': [1, 1, 0], 'task.force_setpoint': [0.0, 0.0, 8.0]})
+    assert [result.successful for result in results] == [True, True]
     robot.spin(8.0)
     since = time.monotonic() - 2.0
     forces = np.array([f for t, f in robot.wrenches if t >= since])

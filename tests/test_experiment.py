@@ -1,31 +1,23 @@
-"""The end-to-end experiment: its config and bringup, and the quick mode run through the real
-graph, with a node killed mid-run and the run resumed."""
+"""The end-to-end experiment: its config, and the quick mode run through the real graph,
+with a node killed mid-run and the run resumed."""
 
-import importlib.util
 import json
 import os
 import re
 import signal
 import subprocess
-import sys
 import time
-import types
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from belt_description.config import ConfigError
-from belt_description.paths import share_file
-from belt_description.process_graph import executable_path
 from mcap.reader import make_reader
-from sim_bridge.experiment_config import (
-    GRAPH_NODES,
-    default_config_path,
-    graph_nodes,
-    load_experiment_config,
-)
-from sim_bridge.experiment_report import read_episode_bag
+
+from belt_common.process_graph import executable_path
+from belt_description.config import ConfigError
+from belt_experiment.config import default_config_path, load_experiment_config
+from belt_experiment.report import read_episode_bag
 
 TABLE_ROWS = {'demonstration', 'offline', 'human', 'bc_human', 'bc_virtual'}
 
@@ -41,90 +33,13 @@ def _write_config(tmp_path, edit) -> Path:
 @pytest.mark.parametrize('edit, problem', [
     (lambda d: d['sizes']['quick'].update(demonstrations=20), 'need as many offline paths'),
     (lambda d: d['sizes']['full'].update(held_out=0), 'held_out'),
-    (lambda d: d['graph']['sim'].update(package='belt_planner'), "in package 'sim_bridge'"),
-    (lambda d: d['graph'].pop('recorder'), 'recorder: is missing'),
+    (lambda d: d.update(cell_parameters='no_such_cell.yaml'), 'no_such_cell.yaml: no such file'),
     (lambda d: d['episode'].update(settle_afterr=1.0), 'unknown key'),
     (lambda d: d['seeds'].update(held_out=-1), 'seeds.held_out'),
 ])
 def test_bad_experiment_configs_are_refused_naming_the_key(tmp_path, edit, problem):
     with pytest.raises(ConfigError, match=re.escape(problem)):
         load_experiment_config(_write_config(tmp_path, edit))
-
-
-def test_the_graph_has_every_node_with_the_run_paths(tmp_path):
-    config = load_experiment_config()
-    specs = {spec.executable: spec for spec in graph_nodes(config, tmp_path, tmp_path / 'p.st')}
-    assert {name: spec.package for name, spec in specs.items()} == GRAPH_NODES
-    assert specs['recorder'].parameters['output_dir'] == str(tmp_path / 'bags')
-    assert specs['policy_server'].parameters['policy_path'] == str(tmp_path / 'p.st')
-    # Every node of the fast-mode graph keeps sim time except those that only answer requests.
-    assert specs['sim'].parameters['time_mode'] == 'fast'
-    for name in ('hybrid_controller', 'operator', 'recorder'):
-        assert specs[name].parameters['use_sim_time'] is True
-
-
-def _launch_nodes(launch_file: Path, output_dir: Path) -> list[dict]:
-    """The Node actions the launch file creates: with launch_ros when it is installed (a full
-    ROS install, docker/), else through recording stand-ins for the two launch packages,
-    which are not available as wheels here; either way the launch file's own code runs."""
-    try:
-        from launch import LaunchContext
-        from launch.actions import OpaqueFunction
-        from launch_ros.actions import Node
-        real = True
-    except ImportError:
-        real = False
-    if not real:
-        created = []
-        stand_ins = {
-            'launch': types.SimpleNamespace(LaunchDescription=list),
-            'launch.actions': types.SimpleNamespace(
-                DeclareLaunchArgument=lambda name, default_value='', **_: (name, default_value),
-                OpaqueFunction=lambda function: function),
-            'launch.substitutions': types.SimpleNamespace(
-                LaunchConfiguration=lambda name: types.SimpleNamespace(
-                    perform=lambda context: context[name])),
-            'launch_ros.actions': types.SimpleNamespace(
-                Node=lambda **kwargs: created.append(kwargs) or kwargs),
-        }
-        saved = {name: sys.modules.get(name) for name in stand_ins}
-        sys.modules.update({name: types.ModuleType(name) for name in stand_ins})
-        for name, namespace in stand_ins.items():
-            sys.modules[name].__dict__.update(vars(namespace))
-    try:
-        spec = importlib.util.spec_from_file_location('experiment_launch', launch_file)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        description = module.generate_launch_description()
-        if real:
-            context = LaunchContext()
-            context.launch_configurations.update(config='', output_dir=str(output_dir))
-            opaque = [a for a in description.entities if isinstance(a, OpaqueFunction)][0]
-            nodes = [a for a in opaque.execute(context) if isinstance(a, Node)]
-            return [{'package': n.node_package, 'executable': n.node_executable,
-                     'parameters': n._Node__parameters[0]} for n in nodes]
-        arguments = dict(a for a in description if isinstance(a, tuple))
-        arguments['output_dir'] = str(output_dir)
-        [function] = [a for a in description if callable(a)]
-        function(arguments)
-        return [{key: kwargs[key] for key in ('package', 'executable')}
-                | {'parameters': kwargs['parameters'][0]} for kwargs in created]
-    finally:
-        if not real:
-            for name, module in saved.items():
-                if module is None:
-                    sys.modules.pop(name, None)
-                else:
-                    sys.modules[name] = module
-
-
-def test_launch_file_starts_what_bringup_starts(tmp_path):
-    launch_file = share_file('launch', 'experiment.launch.py', package='sim_bridge')
-    launched = _launch_nodes(launch_file, tmp_path)
-    brought_up = [{'package': s.package, 'executable': s.executable, 'parameters': s.parameters}
-                  for s in graph_nodes(load_experiment_config(), tmp_path)]
-    assert launched == brought_up
-    assert len(launched) == len(GRAPH_NODES)
 
 
 def _mcap_counts(bag: Path) -> dict[str, int]:
@@ -137,8 +52,8 @@ def _mcap_counts(bag: Path) -> dict[str, int]:
 
 
 def _start_quick_run(output_dir: Path) -> subprocess.Popen:
-    return subprocess.Popen([str(executable_path('sim_bridge', 'experiment')), '--mode', 'quick',
-                             '--output-dir', str(output_dir)], stdout=subprocess.PIPE,
+    return subprocess.Popen([str(executable_path('belt_experiment', 'experiment')), '--mode',
+                             'quick', '--output-dir', str(output_dir)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
 
 
@@ -184,7 +99,7 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
                ('identify', 'offline_paths', 'demonstrations', 'train', 'evaluate', 'report'))
     for artefact in ('report.html', 'paths_3d.png', 'tension.png', 'dataset/index.json',
                      'policies/bc_human.safetensors', 'policies/bc_virtual.safetensors',
-                     'identify/planner.yaml'):
+                     'identify/planner_parameters.yaml'):
         assert (output_dir / artefact).stat().st_size > 0, artefact
     sizes = summary['sizes']
     assert len(summary['episodes']) == sizes['demonstrations'] + 4 * sizes['held_out']

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_prefix, get_packages_with_prefixes
-
-from belt_description.process_graph import NodeProcess
 from conftest import wait_until
+
+from belt_common.process_graph import NodeProcess
 
 # package -> {executable: ROS node name}
 NODE_EXECUTABLES = {
@@ -19,7 +19,8 @@ NODE_EXECUTABLES = {
     'demo_recorder': {'recorder': 'recorder'},
     'bc_policy': {'policy_server': 'policy_server'},
 }
-TOOL_EXECUTABLES = {'sim_bridge': {'experiment', 'bringup', 'pull_test'},
+TOOL_EXECUTABLES = {'sim_bridge': {'pull_test'}, 'belt_bringup': {'bringup'},
+                    'belt_experiment': {'experiment'},
                     'belt_planner': {'generate_paths', 'identify'},
                     'hybrid_controller': {'teleop'},
                     'demo_recorder': {'player', 'recover_bag', 'export_dataset'},
@@ -28,7 +29,8 @@ WORKSPACE_INSTALL = Path(__file__).resolve().parents[1] / 'ros2_ws' / 'install'
 
 
 def test_install_tree_holds_exactly_the_expected_executables():
-    for package, nodes in NODE_EXECUTABLES.items():
+    for package in set(NODE_EXECUTABLES) | set(TOOL_EXECUTABLES):
+        nodes = NODE_EXECUTABLES.get(package, {})
         prefix = Path(get_package_prefix(package))
         assert prefix == WORKSPACE_INSTALL / package
         installed = {path.name for path in (prefix / 'lib' / package).iterdir()
@@ -38,7 +40,8 @@ def test_install_tree_holds_exactly_the_expected_executables():
         marker = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / package
         assert marker.is_file()
         assert (prefix / 'share' / package / 'package.xml').is_file()
-    assert set(NODE_EXECUTABLES) | {'belt_description'} <= set(get_packages_with_prefixes())
+    assert set(NODE_EXECUTABLES) | set(TOOL_EXECUTABLES) | {'belt_description', 'belt_common'} \
+        <= set(get_packages_with_prefixes())
 
 
 @pytest.mark.parametrize('package, executable', [
@@ -49,7 +52,8 @@ def test_node_runs_as_its_own_process_and_exits_cleanly_on_sigint(ros_node, pack
     process = NodeProcess(package, executable, log_path=tmp_path / 'node.log').start()
     try:
         seen = wait_until(lambda: node_name in ros_node.get_node_names(), 20.0, ros_node)
-        assert seen, f'{node_name} never appeared in the graph:\n' + (tmp_path / 'node.log').read_text()
+        assert seen, (f'{node_name} never appeared in the graph:\n'
+                      + (tmp_path / 'node.log').read_text())
         assert process.running()
         assert process.process.pid != os.getpid()
     finally:

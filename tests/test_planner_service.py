@@ -1,24 +1,13 @@
 """The plan service from another process: belt paths for good requests, empty for bad ones."""
 
 import numpy as np
-import rclpy
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 
-from belt_description.kinematics import Kinematics
-from belt_description.messages import matrix_to_pose, pose_to_matrix, time_to_nanoseconds
-from belt_description.process_graph import NodeProcess
+from belt_common.kinematics import Kinematics
+from belt_common.messages import matrix_to_pose, pose_to_matrix, time_to_nanoseconds
+from belt_common.process_graph import NodeProcess
+from belt_common.service_calls import call_service, set_parameters
 from belt_description.task_board import load_task_board
-
-
-def call(node, service_type, name, request, timeout=30.0):
-    client = node.create_client(service_type, name)
-    assert client.wait_for_service(timeout_sec=20.0), name
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    assert future.done(), f'{name} did not answer within {timeout} s'
-    return future.result()
 
 
 def plan_request(start_matrix, goal_matrix):
@@ -29,10 +18,12 @@ def plan_request(start_matrix, goal_matrix):
     return request
 
 
+def plan(node, request):
+    return call_service(node, GetPlan, '/planner/plan', request, timeout=30.0).plan
+
+
 def set_parameter(node, name, value):
-    request = SetParameters.Request(parameters=[Parameter(
-        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
-    return call(node, SetParameters, '/planner/set_parameters', request).results[0]
+    return set_parameters(node, 'planner', {name: value})[0]
 
 
 def test_plan_service_plans_belt_paths_and_refuses_bad_requests(ros_node, tmp_path):
@@ -42,7 +33,7 @@ def test_plan_service_plans_belt_paths_and_refuses_bad_requests(ros_node, tmp_pa
     log = tmp_path / 'planner.log'
     planner = NodeProcess('belt_planner', 'planner', log_path=log).start()
     try:
-        path = call(ros_node, GetPlan, '/planner/plan', plan_request(start, pulley)).plan
+        path = plan(ros_node, plan_request(start, pulley))
         assert len(path.poses) == 50 and path.header.frame_id == 'base_link'
         positions = np.array([pose_to_matrix(p.pose)[:3, 3] for p in path.poses])
         assert np.linalg.norm(positions[0] - start[:3, 3]) < 1e-5
@@ -54,7 +45,7 @@ def test_plan_service_plans_belt_paths_and_refuses_bad_requests(ros_node, tmp_pa
         # A pulley moved 5 mm along the board: the path ends 5 mm further along too.
         moved = pulley.copy()
         moved[:3, 3] += [0.005, 0.0, 0.0]
-        path = call(ros_node, GetPlan, '/planner/plan', plan_request(start, moved)).plan
+        path = plan(ros_node, plan_request(start, moved))
         last = pose_to_matrix(path.poses[-1].pose)[:3, 3]
         assert np.linalg.norm(last - (board.base_p_goal + [0.005, 0.0, 0.0])) < 2e-3
 
@@ -75,20 +66,17 @@ def test_plan_service_plans_belt_paths_and_refuses_bad_requests(ros_node, tmp_pa
         in_board[:3, 3] = board.base_T_board[:3, 3] + [0.0, 0.0, -0.03]  # gripper in the plate
         bad['collision'] = plan_request(in_board, pulley)
         for reason, request in bad.items():
-            response = call(ros_node, GetPlan, '/planner/plan', request)
-            assert len(response.plan.poses) == 0, reason
-        assert set_parameter(ros_node, 'force.lower', 40.0).successful  # above force.upper
-        assert len(call(ros_node, GetPlan, '/planner/plan',
-                        plan_request(start, pulley)).plan.poses) == 0
+            assert len(plan(ros_node, request).poses) == 0, reason
+        # A change the whole configuration cannot take is refused when it is set, saying why.
+        refused = set_parameter(ros_node, 'force.lower', 40.0)  # above force.upper
+        assert not refused.successful and 'exceeds force.upper' in refused.reason
         assert not set_parameter(ros_node, 'force.upper', 1e6).successful  # out of range
         assert set_parameter(ros_node, 'force.lower', 1.0).successful
         # ... and after all of that the node still plans.
-        assert len(call(ros_node, GetPlan, '/planner/plan',
-                        plan_request(start, pulley)).plan.poses) == 50
+        assert len(plan(ros_node, plan_request(start, pulley)).poses) == 50
         assert planner.running()
         text = log.read_text()
-        for words in ('NaN', 'norm', 'from the task board', 'tilted', 'in collision',
-                      'exceeds force.upper'):
+        for words in ('NaN', 'norm', 'from the task board', 'tilted', 'in collision'):
             assert words in text, words
     finally:
         assert planner.stop() == 0

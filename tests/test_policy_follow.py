@@ -4,15 +4,15 @@ import time
 
 import numpy as np
 import rclpy
+from conftest import wait_until
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.srv import GetPlan
-
-from belt_description.messages import matrix_to_pose, pose_to_matrix
-from belt_description.process_graph import NodeProcess
-from belt_description.ros_helpers import STATE_SUBSCRIBER_QOS
-from conftest import wait_until
-from bc_policy.metrics import distance_to_polyline
 from test_policy_service import call, trained_policy
+
+from bc_policy.metrics import distance_to_polyline
+from belt_common.messages import matrix_to_pose, pose_to_matrix
+from belt_common.process_graph import NodeProcess
+from belt_common.qos import STATE_SUBSCRIBER_QOS
 
 
 def test_the_controller_follows_a_path_generated_by_the_policy(ros_node, tmp_path):

@@ -4,7 +4,7 @@ paths for bad ones, a clear refusal of a bad checkpoint."""
 import json
 
 import numpy as np
-import rclpy
+from conftest import wait_until
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
@@ -12,26 +12,22 @@ from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from belt_description.kinematics import Kinematics
-from belt_description.messages import matrix_to_pose, pose_to_matrix, time_to_nanoseconds
-from belt_description.process_graph import NodeProcess
-from belt_description.ros_helpers import LATCHED_QOS
-from belt_description.task_board import load_task_board
 from bc_policy import synthetic
 from bc_policy.policy_config import load_policy_config
 from bc_policy.training import train
-from conftest import wait_until
+from belt_common.kinematics import Kinematics
+from belt_common.messages import matrix_to_pose, pose_to_matrix, time_to_nanoseconds
+from belt_common.process_graph import NodeProcess
+from belt_common.qos import LATCHED_QOS
+from belt_common.service_calls import call_service
+from belt_description.task_board import load_task_board
 
 SERVICE = '/policy_server/generate_path'
 
 
 def call(node, request, timeout=30.0):
-    client = node.create_client(GetPlan, SERVICE)
-    assert client.wait_for_service(timeout_sec=20.0), SERVICE
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    assert future.done(), f'{SERVICE} did not answer within {timeout} s'
-    return future.result().plan
+    """The policy server's path for `request`."""
+    return call_service(node, GetPlan, SERVICE, request, timeout).plan
 
 
 def request_for(goal_matrix, start_matrix=None):
@@ -54,8 +50,8 @@ def trained_policy(path):
     demonstrations = synthetic.demonstrations(task, 12, seed=5)
     config = load_policy_config().replace('model', hidden_layers=(64, 64, 64))
     config = config.replace('training', max_epochs=100)
-    policy, _ = train(demonstrations[:10], demonstrations[10:], board.base_T_pulley(board.target)[:3, 3],
-                      config, progress=False)
+    policy, _ = train(demonstrations[:10], demonstrations[10:],
+                      board.base_T_pulley(board.target)[:3, 3], config, progress=False)
     policy.save(path)
     return board, kinematics, home
 

@@ -17,19 +17,18 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from mcap.reader import make_reader
+from conftest import wait_until
 from geometry_msgs.msg import PoseStamped
+from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Path as PathMessage
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from std_srvs.srv import Trigger
 
-from belt_description.process_graph import NodeProcess, executable_path
-from belt_description.ros_helpers import LATCHED_QOS
-from conftest import wait_until
+from belt_common.process_graph import NodeProcess, executable_path
+from belt_common.qos import LATCHED_QOS
+from belt_common.service_calls import call_service, set_parameters
 from demo_recorder.bag_reader import BagReadError, read_bag
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,25 +39,12 @@ SIX_TOPICS = ['/joint_states', '/force_torque_sensor_broadcaster/wrench',
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
-def call(node, service_type, name, request, timeout=20.0):
-    client = node.create_client(service_type, name)
-    assert client.wait_for_service(timeout_sec=timeout), f'{name} never came up'
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    assert future.done(), f'{name} did not answer'
-    node.destroy_client(client)
-    return future.result()
-
-
 def trigger(node, name):
-    return call(node, Trigger, name, Trigger.Request())
+    return call_service(node, Trigger, name, Trigger.Request())
 
 
 def set_string_parameter(node, name, value, recorder='recorder'):
-    request = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
-        type=ParameterType.PARAMETER_STRING, string_value=value))])
-    assert call(node, SetParameters, f'/{recorder}/set_parameters',
-                request).results[0].successful
+    assert set_parameters(node, recorder, {name: value})[0].successful
 
 
 def publish_robot(seconds, rate=500.0, topics=SIX_TOPICS, wait=True):

@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='Belt assembly team',
     maintainer_email='dev@belt-assembly.invalid',
-    description='Demonstrations, virtual demonstrations, behaviour cloning, path metrics and the policy server node.',
+    description='Demonstrations, virtual demonstrations, behaviour cloning and the policy server.',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={

@@ -3,23 +3,14 @@
 <package format="3">
   <name>belt_description</name>
   <version>0.1.0</version>
-  <description>UR10e + belt gripper URDF, WRS2020 task board geometry and Pinocchio kinematics shared by the belt assembly packages.</description>
+  <description>The UR10e + belt gripper URDF, the robot configuration and the WRS2020 task board (geometry, belt, task) with their validated loaders.</description>
   <maintainer email="dev@belt-assembly.invalid">Belt assembly team</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>trajectory_msgs</exec_depend>
-  <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
-  <exec_depend>coal</exec_depend>
-  <exec_depend>mcap</exec_depend>
-  <exec_depend>rosbags</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='Belt assembly team',
     maintainer_email='dev@belt-assembly.invalid',
-    description='UR10e + belt gripper URDF, task board geometry and Pinocchio kinematics.',
+    description='UR10e + belt gripper URDF, robot configuration and task board with their loaders.',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={'console_scripts': []},

@@ -19,6 +19,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rosbags</exec_depend>
   <exec_depend>belt_description</exec_depend>
+  <exec_depend>belt_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>osqp</exec_depend>

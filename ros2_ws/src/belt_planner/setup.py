@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='Belt assembly team',
     maintainer_email='dev@belt-assembly.invalid',
-    description='TrajOpt-style belt-force-constrained path planner, Hunt-Crossley identification and the plan service.',
+    description='TrajOpt-style belt-force-constrained planner, Hunt-Crossley identification.',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={

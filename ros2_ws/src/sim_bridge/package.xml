@@ -12,6 +12,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>belt_description</exec_depend>
+  <exec_depend>belt_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pybullet</exec_depend>
   <exec_depend>python3-numba</exec_depend>
@@ -20,14 +21,7 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>belt_planner</exec_depend>
-  <exec_depend>hybrid_controller</exec_depend>
-  <exec_depend>demo_recorder</exec_depend>
-  <exec_depend>bc_policy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from belt_description.config import ConfigError
 from bc_policy.demonstrations import load_dataset
 from bc_policy.model import Policy
 from bc_policy.train import target_pulley_position
 from bc_policy.training import evaluate
+from belt_description.config import ConfigError
 
 METRICS = ('rmse_mm', 'dtw_mm_per_point', 'frechet_mm', 'end_error_mm',
            'end_orientation_error_deg')

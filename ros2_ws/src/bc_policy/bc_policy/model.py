@@ -30,8 +30,8 @@ from safetensors import SafetensorError, safe_open
 from safetensors.torch import save_file
 from torch import nn
 
-from belt_description.config import ConfigError
 from bc_policy.policy_config import PolicyConfig, policy_config_from_dict
+from belt_description.config import ConfigError
 
 CHECKPOINT_FORMAT = 'bc_policy.policy'
 CHECKPOINT_VERSION = '1'

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from bc_policy.virtual import FitSettings
 from belt_description.config import ConfigReader, load_yaml
 from belt_description.paths import share_file
-from bc_policy.virtual import FitSettings
 
 
 @dataclass(frozen=True)

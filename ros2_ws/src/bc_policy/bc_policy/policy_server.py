@@ -21,57 +21,43 @@ from __future__ import annotations
 import json
 import time
 
-import numpy as np
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
-from belt_description.kinematics import IkOptions, Kinematics
-from belt_description.messages import joint_path_to_message, path_message, pose_to_matrix
-from belt_description.ros_helpers import (FIRST_JOINT_STATE_WAIT, LATCHED_QOS, JointStateMonitor,
-                                         run_node)
 from bc_policy.model import Policy
 from bc_policy.rollout import PathGenerationError, generate
+from belt_common.joint_states import JointStateMonitor
+from belt_common.kinematics import Kinematics
+from belt_common.messages import joint_path_to_message, path_message
+from belt_common.node_main import run_node
+from belt_common.parameters import NodeParameters
+from belt_common.plan_requests import start_configuration, target_pulley_position
+from belt_common.qos import LATCHED_QOS
+from belt_description.config import Setting
+from belt_description.task_board import load_task_board
 
-# A /joint_states sample older than this is not the robot's current configuration.
-JOINT_STATE_MAX_AGE = 1.0  # s
-QUATERNION_NORM_TOLERANCE = 1e-3
-
-
-def pose_in_frame(pose: PoseStamped, frame: str, what: str) -> np.ndarray:
-    """base_T_pose of a request pose; PathGenerationError if it is not usable."""
-    if pose.header.frame_id != frame:
-        raise PathGenerationError(f'{what} must be in frame {frame!r}, got '
-                                  f'{pose.header.frame_id!r}')
-    p, q = pose.pose.position, pose.pose.orientation
-    values = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w])
-    if not np.all(np.isfinite(values)):
-        raise PathGenerationError(f'{what} holds NaN or infinite values')
-    if abs(np.linalg.norm(values[3:]) - 1.0) > QUATERNION_NORM_TOLERANCE:
-        raise PathGenerationError(f'{what} orientation is not a unit quaternion (norm '
-                                  f'{np.linalg.norm(values[3:]):.4f})')
-    return pose_to_matrix(pose.pose)
+SETTINGS = {'policy_path': Setting('str', description='policy checkpoint (.safetensors from '
+                                  '`train`); empty: serve no policy', read_only=True,
+                                  may_be_empty=True)}
 
 
 class PolicyServerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('policy_server')
-        self.declare_parameter('policy_path', '', ParameterDescriptor(
-            description='policy checkpoint (.safetensors from `train`); empty: serve no '
-                        'policy', read_only=True))
-        policy_path = self.get_parameter('policy_path').value
+        policy_path = NodeParameters(self, 'bc_policy', 'policy_server', SETTINGS,
+                                     lambda values: values['policy_path']).config
         # Inference is a batch of one; more threads only contend with the other nodes.
         torch.set_num_threads(1)
         self.policy = Policy.load(policy_path) if policy_path else None  # CheckpointError
         self.kinematics = Kinematics()
         self.robot = self.kinematics.config
+        self.board_normal = load_task_board().base_T_board[:3, 2]
         self._status = (f'policy loaded: {policy_path}' if self.policy
                         else 'no policy loaded (parameter policy_path is empty)')
         self._last_request = 'none yet'
@@ -87,22 +73,6 @@ class PolicyServerNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(self._status)
 
-    def _start(self, start: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
-        """(base_T_start, IK seed) for the request's start."""
-        if not start.header.frame_id:
-            try:
-                q = self.joint_states.current(JOINT_STATE_MAX_AGE, wait=FIRST_JOINT_STATE_WAIT)
-            except LookupError as error:
-                raise PathGenerationError(f'no start pose given and {error}') from None
-            return self.kinematics.frame_pose(q), q
-        base_T_start = pose_in_frame(start, self.robot.base_frame, 'start pose')
-        seed = self.joint_states.q if self.joint_states.q is not None else self.robot.home
-        result = self.kinematics.solve_ik(base_T_start, seed, options=IkOptions(restarts=8))
-        if not result.success:
-            raise PathGenerationError(f'start pose is out of the robot\'s reach: '
-                                      f'{result.message}')
-        return base_T_start, result.q
-
     def _on_generate_path(self, request: GetPlan.Request, response: GetPlan.Response):
         if self.policy is None:
             self._last_request = 'refused: no policy loaded'
@@ -110,11 +80,11 @@ class PolicyServerNode(Node):
             return response
         started = time.perf_counter()
         try:
-            base_p_pulley = pose_in_frame(request.goal, self.robot.base_frame,
-                                          'goal (target pulley pose)')[:3, 3]
-            base_T_start, q_seed = self._start(request.start)
-            path, joint_path, result = generate(self.policy, base_T_start, base_p_pulley,
-                                                self.kinematics, q_seed)
+            base_p_pulley = target_pulley_position(request.goal, self.robot.base_frame,
+                                                   self.board_normal)
+            q_start = start_configuration(request.start, self.joint_states, self.kinematics)
+            path, joint_path, result = generate(self.policy, self.kinematics.frame_pose(q_start),
+                                                base_p_pulley, self.kinematics, q_start)
         except (PathGenerationError, ValueError, RuntimeError) as error:
             # RuntimeError: torch's, should a tensor ever be malformed; the node serves on.
             self._last_request = f'refused: {error}'

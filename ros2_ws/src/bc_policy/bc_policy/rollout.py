@@ -24,12 +24,17 @@ import numpy as np
 from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation
 
-from belt_description.joint_path import JointPath
-from belt_description.kinematics import IkOptions, Kinematics
 from bc_policy.model import Policy
 from bc_policy.policy_config import RolloutSettings
-from bc_policy.tool_path import (ToolPath, cumulative_arc_length, minimum_jerk,
-                                 rotation_from_6d, rotation_to_6d)
+from bc_policy.tool_path import (
+    ToolPath,
+    cumulative_arc_length,
+    minimum_jerk,
+    rotation_from_6d,
+    rotation_to_6d,
+)
+from belt_common.joint_path import JointPath
+from belt_common.kinematics import IkOptions, Kinematics
 
 # Peak of the minimum-jerk profile's rate, d s / d u at u = 1/2.
 MINIMUM_JERK_PEAK_RATE = 1.875

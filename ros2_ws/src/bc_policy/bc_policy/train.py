@@ -17,20 +17,71 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
+from bc_policy.demonstrations import load_dataset, read_offline_paths
+from bc_policy.policy_config import PolicyConfig, load_policy_config
+from bc_policy.training import evaluate, train, training_set
 from belt_description.config import ConfigError
 from belt_description.task_board import load_task_board
-from bc_policy.demonstrations import load_dataset, read_offline_paths
-from bc_policy.policy_config import load_policy_config
-from bc_policy.training import evaluate, train, training_set
 
 
 def target_pulley_position() -> np.ndarray:
     board = load_task_board()
     return board.base_T_pulley(board.target)[:3, 3]
+
+
+@dataclass(frozen=True)
+class TrainingOutcome:
+    """What `train_policy` made: the checkpoint and how well it fits."""
+    checkpoint: Path
+    human: int                        # human demonstrations read
+    virtual: int                      # virtual demonstrations made
+    best_validation_rmse_mm: float
+    best_epoch: int
+    epochs: int
+    train_seconds: float
+    validation: list[dict]            # per held-out human demonstration: name, metrics (mm)
+    report: dict                      # the JSON report: summary, history, validation
+
+
+def train_policy(datasets: list[Path], offline_bags: list[Path], output: Path,
+                 config: PolicyConfig | None = None, progress: bool = False,
+                 log: Callable[[str], None] = lambda text: None) -> TrainingOutcome:
+    """Train a policy on the datasets' human demonstrations and virtual ones made from the
+    offline paths (config.virtual.count of them), save it to `output` and return how it did.
+
+    Raises ConfigError, ValueError or OSError saying why it could not.
+    """
+    config = config or load_policy_config()
+    human = [d for directory in datasets for d in load_dataset(directory)]
+    offline = [p for bag in offline_bags for p in read_offline_paths(bag)]
+    data = training_set(human, offline, config)
+    pulley = target_pulley_position()
+    degrees = [v.fit.degree for v in data.virtual]
+    if degrees:
+        fits = {id(v.fit): v.fit for v in data.virtual}.values()
+        log(f'{len(data.virtual)} virtual demonstrations from {len(fits)} offline paths: fit '
+            f'degree {min(degrees)}-{max(degrees)} (median {int(np.median(degrees))}), '
+            f'held-out RMSE up to {1000 * max(f.holdout_rmse[f.degree - 1] for f in fits):.4f} '
+            'mm at the chosen degrees')
+    log(f'training on {len(data.train)} demonstrations, validating on '
+        f'{len(data.validation)} held-out human demonstrations')
+    policy, report = train(data.train, data.validation, pulley, config, progress=progress)
+    policy.summary['virtual_fit_degrees'] = degrees
+    output.parent.mkdir(parents=True, exist_ok=True)
+    policy.save(output)
+    validation = evaluate(policy, data.validation, pulley)
+    return TrainingOutcome(
+        checkpoint=output, human=len(human), virtual=len(data.virtual),
+        best_validation_rmse_mm=report.best_validation_rmse_mm, best_epoch=report.best_epoch,
+        epochs=report.epochs, train_seconds=report.train_seconds, validation=validation,
+        report={'summary': policy.summary, 'history': report.history,
+                'validation': validation})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,39 +101,20 @@ def main(argv: list[str] | None = None) -> int:
         config = load_policy_config(args.config)
         if args.virtual_count is not None:
             config = config.replace('virtual', count=args.virtual_count)
-        human = [d for directory in args.dataset for d in load_dataset(directory)]
-        offline = [p for bag in args.offline_bag for p in read_offline_paths(bag)]
-        data = training_set(human, offline, config)
-        pulley = target_pulley_position()
-        degrees = [v.fit.degree for v in data.virtual]
-        if degrees:
-            fits = {id(v.fit): v.fit for v in data.virtual}.values()
-            print(f'{len(data.virtual)} virtual demonstrations from {len(fits)} offline paths: '
-                  f'fit degree {min(degrees)}-{max(degrees)} (median '
-                  f'{int(np.median(degrees))}), held-out RMSE up to '
-                  f'{1000 * max(f.holdout_rmse[f.degree - 1] for f in fits):.4f} mm at the '
-                  'chosen degrees')
-        print(f'training on {len(data.train)} demonstrations, validating on '
-              f'{len(data.validation)} held-out human demonstrations')
-        policy, report = train(data.train, data.validation, pulley, config,
-                               progress=not args.quiet)
-        policy.summary['virtual_fit_degrees'] = degrees
-        policy.save(args.output)
-        validation = evaluate(policy, data.validation, pulley)
+        outcome = train_policy(args.dataset, args.offline_bag, args.output, config,
+                               progress=not args.quiet, log=print)
     except (ConfigError, ValueError, OSError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
-    print(f'best validation RMSE {report.best_validation_rmse_mm:.2f} mm at epoch '
-          f'{report.best_epoch} of {report.epochs} ({report.train_seconds:.1f} s); '
+    print(f'best validation RMSE {outcome.best_validation_rmse_mm:.2f} mm at epoch '
+          f'{outcome.best_epoch} of {outcome.epochs} ({outcome.train_seconds:.1f} s); '
           f'checkpoint {args.output}')
-    for row in validation:
+    for row in outcome.validation:
         print(f'  {row["name"]}: RMSE {row["rmse_mm"]:.2f} mm, Frechet '
               f'{row["frechet_mm"]:.2f} mm, end {row["end_error_mm"]:.2f} mm')
     if args.report:
         args.report.parent.mkdir(parents=True, exist_ok=True)
-        args.report.write_text(json.dumps({'summary': policy.summary,
-                                           'history': report.history,
-                                           'validation': validation}, indent=2))
+        args.report.write_text(json.dumps(outcome.report, indent=2))
     return 0
 
 

@@ -7,13 +7,13 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from belt_description.bags import BagWriter
-from belt_description.kinematics import Kinematics
-from belt_description.task_board import load_task_board
-from belt_planner.batch import BATCH_QOS, TOPICS, PathResult, write_path
 from bc_policy import evaluate, synthetic, train
 from bc_policy.model import Policy
 from bc_policy.policy_config import default_config_path
+from belt_common.bags import BagWriter
+from belt_common.kinematics import Kinematics
+from belt_description.task_board import load_task_board
+from belt_planner.batch import BATCH_QOS, TOPICS, PathResult, write_path
 
 
 def write_export(directory, demonstrations):

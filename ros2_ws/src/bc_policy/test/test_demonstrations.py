@@ -6,11 +6,17 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from belt_description.bags import BagWriter
-from belt_planner.batch import BATCH_QOS, TOPICS, PathResult, write_path
-from bc_policy.demonstrations import (Demonstration, DemonstrationError, load_dataset,
-                                      load_episode, read_offline_paths, trim_still_ends)
+from bc_policy.demonstrations import (
+    Demonstration,
+    DemonstrationError,
+    load_dataset,
+    load_episode,
+    read_offline_paths,
+    trim_still_ends,
+)
 from bc_policy.tool_path import ToolPath, align
+from belt_common.bags import BagWriter
+from belt_planner.batch import BATCH_QOS, TOPICS, PathResult, write_path
 
 JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
           'wrist_2_joint', 'wrist_3_joint')
@@ -137,7 +143,8 @@ def test_offline_paths_are_read_from_a_planner_batch_bag(tmp_path):
         for topic, msgtype in TOPICS.items():
             bag.add_topic(topic, msgtype, BATCH_QOS)
         for result in results:
-            write_path(bag, result, JOINTS, 'base_link', 1_000_000_000_000 + result.index * 1_000_000)
+            write_path(bag, result, JOINTS, 'base_link',
+                       1_000_000_000_000 + result.index * 1_000_000)
     paths = read_offline_paths(bag_path)
     assert len(paths) == 3
     for path, result in zip(paths, results):

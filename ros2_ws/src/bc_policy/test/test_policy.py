@@ -10,17 +10,22 @@ from safetensors import safe_open
 from safetensors.torch import save_file
 from scipy.spatial.transform import Rotation
 
-from belt_description.kinematics import Kinematics
-from belt_description.task_board import load_task_board
 from bc_policy import synthetic
 from bc_policy.demonstrations import Demonstration
 from bc_policy.model import CheckpointError, Policy
 from bc_policy.policy_config import load_policy_config
-from bc_policy.rollout import (PathGenerationError, Rollout, generate, joint_trajectory,
-                               reference_path, rollout)
+from bc_policy.rollout import (
+    PathGenerationError,
+    Rollout,
+    generate,
+    joint_trajectory,
+    reference_path,
+    rollout,
+)
 from bc_policy.tool_path import ToolPath, rotation_to_6d
-from bc_policy.training import (build_samples, evaluate, split_by_demonstration, train,
-                                training_set)
+from bc_policy.training import build_samples, evaluate, split_by_demonstration, train, training_set
+from belt_common.kinematics import Kinematics
+from belt_description.task_board import load_task_board
 
 
 @pytest.fixture(scope='module')
@@ -164,7 +169,8 @@ def test_rollout_becomes_a_timed_path_and_a_joint_trajectory(setting, trained):
         reached = kinematics.frame_pose(q)
         assert np.linalg.norm(reached[:3, 3] - pose[:3, 3]) < 2e-5
     limits = kinematics.config.urdf_limits.velocity * settings.joint_velocity_scale
-    joint_speeds = np.abs(np.diff(joint_path.positions, axis=0)) / np.diff(joint_path.times)[:, None]
+    joint_speeds = (np.abs(np.diff(joint_path.positions, axis=0))
+                    / np.diff(joint_path.times)[:, None])
     assert np.all(joint_speeds <= limits)
     np.testing.assert_allclose(joint_path.positions[0], kinematics.config.home, atol=1e-4)
 

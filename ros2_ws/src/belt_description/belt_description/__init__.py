@@ -1,1 +1,1 @@
-"""Shared robot and task description: UR10e URDF, task board, kinematics (no rclpy)."""
+"""The robot and task description: UR10e URDF, robot configuration, task board (no rclpy)."""

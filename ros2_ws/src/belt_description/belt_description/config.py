@@ -7,12 +7,16 @@ know: a typo must not silently fall back to a default.
 
 from __future__ import annotations
 
+import difflib
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
+
+from belt_description.paths import share_file
 
 
 class ConfigError(ValueError):
@@ -161,20 +165,31 @@ class ConfigReader:
 
 @dataclass(frozen=True)
 class Setting:
-    """One node setting: a `section.key` of a YAML file and a ROS parameter of that name.
+    """One node setting: a ROS parameter of a dotted name (`force.upper`), which a ROS 2
+    parameter file holds nested (`force: {upper: 35.0}`).
 
-    kind: 'float', 'int', 'bool', 'str', or 'float[N]' / 'int[N]' for fixed-size arrays;
-    numbers (and array elements) must lie in [minimum, maximum].
+    kind: 'float', 'int', 'bool', 'str', 'float[N]' / 'int[N]' for fixed-size arrays,
+    'float[]' / 'str[]' for arrays of any length; numbers (and array elements) must lie in
+    [minimum, maximum]; a string must be one of `choices` when they are given, and non-empty
+    unless `may_be_empty`.
     """
     kind: str
     minimum: float = -math.inf
     maximum: float = math.inf
     description: str = ''
     read_only: bool = False
+    choices: tuple[str, ...] = ()
+    may_be_empty: bool = False
+
+    @property
+    def is_array(self) -> bool:
+        return '[' in self.kind
 
     @property
     def length(self) -> int | None:
-        return int(self.kind[self.kind.index('[') + 1:-1]) if '[' in self.kind else None
+        """The fixed length of an array setting (None: a scalar, or any length)."""
+        inside = self.kind[self.kind.index('[') + 1:-1] if self.is_array else ''
+        return int(inside) if inside else None
 
     @property
     def element(self) -> str:
@@ -184,40 +199,123 @@ class Setting:
 def check_setting(source: Path | str, name: str, setting: Setting, value: Any) -> Any:
     """`value` validated against `setting` (ConfigError naming source and name otherwise)."""
     reader = ConfigReader(source, {name: value})
+    if setting.is_array:
+        if not isinstance(value, Sequence) or isinstance(value, str):
+            raise reader.error(name, f'must be a list, got {value!r}')
+        value = list(value)
+        if setting.length is not None and len(value) != setting.length:
+            raise reader.error(name, f'must be a list of {setting.length} numbers, got {value!r}')
+        element = Setting(setting.element, setting.minimum, setting.maximum,
+                          choices=setting.choices)
+        return [check_setting(source, f'{name}[{index}]', element, item)
+                for index, item in enumerate(value)]
     if setting.kind == 'bool':
         if not isinstance(value, bool):
             raise reader.error(name, f'must be true or false, got {value!r}')
         return value
     if setting.kind == 'str':
-        return reader.string(name)
-    if setting.length is not None:
-        if (not isinstance(value, Sequence) or isinstance(value, str)
-                or len(value) != setting.length):
-            raise reader.error(name, f'must be a list of {setting.length} numbers, got {value!r}')
-        items = [check_setting(source, f'{name}[{index}]', Setting(setting.element,
-                                                                    setting.minimum,
-                                                                    setting.maximum), item)
-                 for index, item in enumerate(value)]
-        return items
+        if setting.may_be_empty and value == '':
+            return value
+        return reader.string(name, choices=setting.choices or None)
     if setting.kind == 'int':
         return reader.integer(name, minimum=setting.minimum, maximum=setting.maximum)
     return reader.number(name, minimum=setting.minimum, maximum=setting.maximum)
 
 
-def read_settings_file(path: Path | str, settings: Mapping[str, Setting]
-                       ) -> tuple[dict[str, Any], ConfigReader]:
-    """Every `section.key` of `settings` from a YAML file, validated; unknown keys refused.
+# The node-name keys of a ROS 2 parameter file that apply to every node.
+WILDCARD_NODE_KEYS = ('/**', '**')
 
-    Returns the values by dotted name and the file's reader, from which the caller reads
-    any structured data that is not a parameter, then calls `finish()` on it.
+
+def read_parameter_file(path: Path | str, node_name: str) -> dict[str, Any]:
+    """The parameters a ROS 2 parameter file gives node `node_name`, by dotted name.
+
+    The file's layout is the standard one (`node_name: ros__parameters: {...}`, also under
+    `/node_name` or the wildcard `/**`); nested mappings are dotted names, as rcl reads them.
+    The node's own section overrides the wildcard's.
     """
     reader = load_yaml(path)
     values: dict[str, Any] = {}
-    sections: dict[str, ConfigReader] = {}
+    for key in (*WILDCARD_NODE_KEYS, node_name, f'/{node_name}'):
+        if not reader.has(key):
+            continue
+        section = reader.section(key)
+        parameters = section.raw('ros__parameters') if section.has('ros__parameters') else None
+        if not isinstance(parameters, Mapping):
+            raise section.error('ros__parameters', 'must be a mapping of parameters')
+        _flatten(reader, key + '.ros__parameters.', parameters, '', values)
+    return values
+
+
+def _flatten(reader: ConfigReader, where: str, data: Mapping[str, Any], prefix: str,
+             into: dict[str, Any]) -> None:
+    for key, value in data.items():
+        if not isinstance(key, str):
+            raise reader.error(f'{where}{prefix}{key}', 'parameter names must be strings')
+        if isinstance(value, Mapping):
+            _flatten(reader, where, value, f'{prefix}{key}.', into)
+        else:
+            into[f'{prefix}{key}'] = value
+
+
+def read_node_settings(path: Path | str, node_name: str, settings: Mapping[str, Setting]
+                       ) -> dict[str, Any]:
+    """Every setting of `settings` from the node's parameter file, validated by name.
+
+    The file that defines a node's parameters must give each one, and nothing else: a
+    missing default or a misspelt name is a ConfigError naming the file and the parameter.
+    """
+    given = read_parameter_file(path, node_name)
+    for name in given:
+        if name not in settings and name != 'use_sim_time':
+            raise unknown_parameter(path, name, node_name, settings)
+    values = {}
     for name, setting in settings.items():
-        section_name, key = name.split('.')
-        section = sections.setdefault(section_name, reader.section(section_name))
-        values[name] = check_setting(path, name, setting, section.raw(key))
-    for section in sections.values():
-        section.finish()
-    return values, reader
+        if name not in given:
+            raise ConfigError(path, name, f'is missing (every parameter of {node_name} '
+                              'has its default in this file)')
+        values[name] = check_setting(path, name, setting, given[name])
+    return values
+
+
+def parameter_file(package: str, node_name: str) -> Path:
+    """The installed parameter file that holds node `node_name`'s defaults."""
+    return share_file('config', f'{node_name}.yaml', package=package)
+
+
+def load_node_settings(package: str, node_name: str, settings: Mapping[str, Setting],
+                       overrides: Mapping[str, Any] | None = None,
+                       path: Path | str | None = None) -> dict[str, Any]:
+    """The node's settings without a node (command-line tools, benchmarks, tests): the
+    installed file's values (or `path`'s), with `overrides` by dotted name, validated."""
+    path = path or parameter_file(package, node_name)
+    values = read_node_settings(path, node_name, settings)
+    for name, value in (overrides or {}).items():
+        if name not in settings:
+            raise unknown_parameter(path, name, node_name, settings)
+        values[name] = check_setting(f'override of {node_name}', name, settings[name], value)
+    return values
+
+
+def unknown_parameter(source: Path | str, name: str, node_name: str,
+                      declared: Iterable[str]) -> ConfigError:
+    """The error for a parameter the node does not have, naming the closest one it has."""
+    close = closest_name(name, declared)
+    return ConfigError(source, name, f'is not a parameter of {node_name}'
+                       + (f' (closest: {close!r})' if close else ''))
+
+
+def closest_name(name: str, names: Iterable[str]) -> str | None:
+    """The name of `names` most like `name` (for 'did you mean'), if any is alike at all.
+
+    Compared as written and as sorted words, so that a name with its words in another order
+    or grouping (`reference_topic` for `topics.reference`) still finds its match.
+    """
+    def words(text: str) -> str:
+        return ' '.join(sorted(re.split(r'[._]', text.lower())))
+
+    def likeness(candidate: str) -> float:
+        return max(difflib.SequenceMatcher(None, name.lower(), candidate.lower()).ratio(),
+                   difflib.SequenceMatcher(None, words(name), words(candidate)).ratio())
+
+    best = max(names, key=likeness, default=None)
+    return best if best is not None and likeness(best) >= 0.5 else None

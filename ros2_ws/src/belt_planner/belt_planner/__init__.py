@@ -1,1 +1,2 @@
-"""TrajOpt-style belt-force-constrained path planner, Hunt-Crossley identification and the plan service."""
+"""TrajOpt-style belt-force-constrained path planner, Hunt-Crossley identification and the
+plan service."""

@@ -25,11 +25,11 @@ from typing import Callable
 import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from belt_description.bags import BagWriter, qos_profiles_yaml, serialize_cdr
-from belt_description.joint_path import JointPath
-from belt_description.messages import joint_path_to_message, path_message, time_message
+from belt_common.bags import BagWriter, qos_profiles_yaml, serialize_cdr
+from belt_common.joint_path import JointPath
+from belt_common.messages import joint_path_to_message, path_message, time_message
+from belt_common.qos import LATCHED_QOS
 from belt_description.robot import load_robot_config
-from belt_description.ros_helpers import LATCHED_QOS
 from belt_planner.offline_planner import OfflinePlanner
 from belt_planner.planner_config import PlannerConfig
 from belt_planner.problem import PlanningError

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 from tqdm import tqdm
 
-from belt_description.bags import BagError
+from belt_common.bags import BagError
 from belt_description.config import ConfigError
 from belt_description.robot import load_robot_config
 from belt_planner.batch import generate_batch

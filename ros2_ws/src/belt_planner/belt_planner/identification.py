@@ -112,7 +112,8 @@ def fit_hunt_crossley(elongation: np.ndarray, rate: np.ndarray, force: np.ndarra
                           converged=bool(result.success), message=str(result.message))
 
 
-def hunt_crossley_config(identification: Identification) -> dict:
-    """The fitted parameters in the planner's config format (config/planner.yaml)."""
-    return {'hunt_crossley': {key: float(value)
-                              for key, value in asdict(identification.model).items()}}
+def planner_parameters(identification: Identification) -> dict:
+    """The fitted model as a parameter file of node `planner` (its `hunt_crossley.*`), to
+    pass with `--params-file` after the installed one."""
+    return {'planner': {'ros__parameters': {'hunt_crossley': {
+        key: float(value) for key, value in asdict(identification.model).items()}}}}

@@ -6,8 +6,9 @@
 A CSV needs the columns `elongation_m`, `elongation_rate_mps` and `tension_n` (the sim's
 pull test writes them, with `time_s`). A bag is read with rosbags: each
 geometry_msgs/Vector3Stamped on the topic is one sample, x = elongation (m),
-y = elongation rate (m/s), z = tension (N). The fit is printed; `--output` writes the
-`hunt_crossley` section in config/planner.yaml's format, to paste or to merge.
+y = elongation rate (m/s), z = tension (N). The fit is printed; `--output` writes it as a
+parameter file of node `planner` (`hunt_crossley.*`): `planner --ros-args --params-file
+hunt_crossley.yaml` plans with the identified model.
 """
 
 from __future__ import annotations
@@ -21,8 +22,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from belt_planner.identification import IdentificationError, fit_hunt_crossley, \
-    hunt_crossley_config
+from belt_planner.identification import (
+    Identification,
+    IdentificationError,
+    fit_hunt_crossley,
+    planner_parameters,
+)
 
 CSV_COLUMNS = ('elongation_m', 'elongation_rate_mps', 'tension_n')
 DEFAULT_TOPIC = '/sim/belt_state'
@@ -66,25 +71,32 @@ def read_bag_samples(path: Path, topic: str) -> np.ndarray:
     return np.array(samples, dtype=float).reshape(-1, 3)
 
 
+def identify(samples_path: Path, topic: str = DEFAULT_TOPIC) -> Identification:
+    """The Hunt-Crossley fit of a pull test's samples (a CSV file or a bag directory);
+    SampleError or IdentificationError saying why there is none."""
+    if not samples_path.exists():
+        raise SampleError(f'{samples_path}: no such file or directory')
+    samples = (read_bag_samples(samples_path, topic) if samples_path.is_dir()
+               else read_csv_samples(samples_path))
+    return fit_hunt_crossley(samples[:, 0], samples[:, 1], samples[:, 2])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('samples', type=Path, help='CSV file or bag directory')
     parser.add_argument('--topic', default=DEFAULT_TOPIC, help='bag topic of the samples')
-    parser.add_argument('--output', type=Path, help='write the fitted section as YAML here')
+    parser.add_argument('--output', type=Path,
+                        help='write the fit here as a parameter file of node planner')
     args = parser.parse_args(argv)
     try:
-        if not args.samples.exists():
-            raise SampleError(f'{args.samples}: no such file or directory')
-        samples = (read_bag_samples(args.samples, args.topic) if args.samples.is_dir()
-                   else read_csv_samples(args.samples))
-        result = fit_hunt_crossley(samples[:, 0], samples[:, 1], samples[:, 2])
+        result = identify(args.samples, args.topic)
     except (SampleError, IdentificationError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     print(json.dumps(result.summary(), indent=2))
     if args.output:
         try:
-            args.output.write_text(yaml.safe_dump(hunt_crossley_config(result),
+            args.output.write_text(yaml.safe_dump(planner_parameters(result),
                                                   sort_keys=False))
         except OSError as error:
             print(f'error: cannot write {args.output}: {error}', file=sys.stderr)

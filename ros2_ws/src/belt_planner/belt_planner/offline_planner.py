@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from belt_description.collision import build_collision_model
-from belt_description.joint_path import JointPath
-from belt_description.kinematics import Kinematics
+from belt_common.collision import build_collision_model
+from belt_common.joint_path import JointPath
+from belt_common.kinematics import Kinematics
 from belt_description.task_board import TaskBoard, load_task_board
 from belt_planner.belt_model import BeltModel
 from belt_planner.planner_config import PlannerConfig, Waypoint

@@ -14,7 +14,8 @@ timestep), with its diagnostics on /diagnostics.
 configuration into a new bag under `batch.output_dir`, in worker processes, while
 `~/plan` keeps answering.
 
-Every setting of config/planner.yaml is a parameter with the same dotted name and range.
+Parameters: every setting of belt_planner/planner_config.py, with its range and description;
+defaults in the installed parameter file config/planner.yaml.
 """
 
 from __future__ import annotations
@@ -24,47 +25,43 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from belt_description.bags import BagError
+from belt_common.bags import BagError
+from belt_common.joint_states import FIRST_JOINT_STATE_WAIT, JointStateMonitor
+from belt_common.messages import joint_path_to_message, path_message
+from belt_common.node_main import run_node
+from belt_common.parameters import NodeParameters
+from belt_common.plan_requests import (
+    JOINT_STATE_MAX_AGE,
+    RequestError,
+    start_configuration,
+    target_pulley_position,
+)
+from belt_common.qos import LATCHED_QOS
 from belt_description.config import ConfigError
-from belt_description.kinematics import IkOptions
-from belt_description.messages import joint_path_to_message, path_message, pose_to_matrix
-from belt_description.ros_helpers import (FIRST_JOINT_STATE_WAIT, LATCHED_QOS, JointStateMonitor,
-                                         current_settings, declare_settings, run_node)
 from belt_planner.batch import forces_message, generate_batch
 from belt_planner.offline_planner import OfflinePlanner
-from belt_planner.planner_config import (SETTINGS, PlannerConfig, build_config,
-                                         default_config_path, read_settings)
+from belt_planner.planner_config import NODE, PACKAGE, SETTINGS, build_config
 from belt_planner.problem import PlanningError
-
-# The target pulley's axis must be the board normal, as the belt model assumes.
-MAX_AXIS_TILT = np.radians(5.0)
-QUATERNION_NORM_TOLERANCE = 1e-3
-# A /joint_states sample older than this is not the robot's current configuration.
-JOINT_STATE_MAX_AGE = 1.0  # s
 
 
 class PlannerNode(Node):
 
     def __init__(self) -> None:
-        super().__init__('planner')
-        self.declare_parameter('config_file', str(default_config_path()), ParameterDescriptor(
-            description='planner YAML whose values are the defaults of every setting',
-            read_only=True))
-        settings, self._waypoints = read_settings(self.get_parameter('config_file').value)
-        declare_settings(self, SETTINGS, settings)
-        self.planner = OfflinePlanner(self._config())  # refuses inconsistent settings
+        super().__init__(NODE)
+        # A change of a parameter takes effect with the next request, which reads the
+        # configuration once, at its start.
+        self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS,
+                                         lambda values: build_config(values, 'planner parameters'))
+        self.planner = OfflinePlanner(self.parameters.config)  # refuses inconsistent settings
         self.robot = self.planner.kinematics.config
         self._batch_lock = threading.Lock()
         # Its own callback group: a plan request waits for the first state while it arrives.
@@ -80,59 +77,19 @@ class PlannerNode(Node):
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(Trigger, '~/generate', self._on_generate,
                             callback_group=MutuallyExclusiveCallbackGroup())
-        self.get_logger().info(f'ready: {len(self._waypoints)} waypoints, force band '
-                               f'[{self.planner.config.force_lower}, '
-                               f'{self.planner.config.force_upper}] N')
-
-    def _config(self) -> PlannerConfig:
-        return build_config(current_settings(self, SETTINGS), self._waypoints,
-                            'planner parameters')
-
-    def _current_configuration(self) -> np.ndarray:
-        try:
-            return self.joint_states.current(JOINT_STATE_MAX_AGE, wait=FIRST_JOINT_STATE_WAIT)
-        except LookupError as error:
-            raise PlanningError(f'no start pose given and {error}') from None
-
-    def _start_configuration(self, start: PoseStamped) -> np.ndarray:
-        if not start.header.frame_id:
-            return self._current_configuration()
-        base_T_start = self._pose_matrix(start, 'start')
-        seed = self.joint_states.q if self.joint_states.q is not None else self.robot.home
-        result = self.planner.kinematics.solve_ik(base_T_start, seed,
-                                                  options=IkOptions(restarts=8))
-        if not result.success:
-            raise PlanningError(f'start pose is unreachable: {result.message}')
-        return result.q
-
-    def _pose_matrix(self, pose: PoseStamped, what: str) -> np.ndarray:
-        if pose.header.frame_id != self.robot.base_frame:
-            raise PlanningError(f'{what} pose must be in frame {self.robot.base_frame!r}, '
-                                f'got {pose.header.frame_id!r}')
-        p, q = pose.pose.position, pose.pose.orientation
-        values = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w])
-        if not np.all(np.isfinite(values)):
-            raise PlanningError(f'{what} pose holds NaN or infinite values')
-        norm = float(np.linalg.norm(values[3:]))
-        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-            raise PlanningError(f'{what} orientation quaternion has norm {norm:.4f}, not 1')
-        return pose_to_matrix(pose.pose)
-
-    def _target_pulley(self, goal: PoseStamped) -> np.ndarray:
-        base_T_pulley = self._pose_matrix(goal, 'goal')
-        board_axis = self.planner.board.base_T_board[:3, 2]
-        tilt = float(np.arccos(np.clip(abs(base_T_pulley[:3, 2] @ board_axis), -1.0, 1.0)))
-        if tilt > MAX_AXIS_TILT:
-            raise PlanningError(f'goal pulley axis is tilted {np.degrees(tilt):.1f} deg from '
-                                f'the board normal (at most {np.degrees(MAX_AXIS_TILT):.0f})')
-        return base_T_pulley[:3, 3]
+        config = self.planner.config
+        self.get_logger().info(f'ready: {len(config.waypoints)} waypoints, force band '
+                               f'[{config.force_lower}, {config.force_upper}] N')
 
     def _on_plan(self, request: GetPlan.Request, response: GetPlan.Response):
         try:
-            self.planner.config = self._config()
-            q_start = self._start_configuration(request.start)
-            plan = self.planner.plan(q_start, self._target_pulley(request.goal))
-        except (PlanningError, ConfigError) as error:
+            self.planner.config = self.parameters.config
+            q_start = start_configuration(request.start, self.joint_states,
+                                          self.planner.kinematics)
+            base_p_pulley = target_pulley_position(request.goal, self.robot.base_frame,
+                                                   self.planner.board.base_T_board[:3, 2])
+            plan = self.planner.plan(q_start, base_p_pulley)
+        except (PlanningError, RequestError, ConfigError) as error:
             self.get_logger().error(f'plan refused: {error}')
             return response  # an empty path means no plan
         self._publish_diagnostics(plan.diagnostics())
@@ -166,8 +123,9 @@ class PlannerNode(Node):
             response.message = 'a batch is already being generated'
             return response
         try:
-            config = self._config()
-            q_start = self._current_configuration()
+            config = self.parameters.config
+            q_start = self.joint_states.current(JOINT_STATE_MAX_AGE,
+                                                wait=FIRST_JOINT_STATE_WAIT)
             output = (Path(config.batch.output_dir).expanduser()
                       / time.strftime('offline_paths_%Y%m%d_%H%M%S'))
             self.get_logger().info(f'generating {config.batch.count} paths into {output}')
@@ -178,7 +136,7 @@ class PlannerNode(Node):
 
             output.parent.mkdir(parents=True, exist_ok=True)
             summary = generate_batch(config, q_start, output, progress=progress)
-        except (PlanningError, ConfigError, BagError, OSError) as error:
+        except (PlanningError, ConfigError, BagError, LookupError, OSError) as error:
             response.message = f'batch refused: {error}'
             self.get_logger().error(response.message)
             return response

@@ -1,8 +1,9 @@
-"""The planner's configuration: config/planner.yaml as validated dataclasses (no rclpy).
+"""The planner's configuration as validated dataclasses (no rclpy).
 
-Every scalar setting has a dotted name (`force.upper`) and a range in `SETTINGS`; the node
-declares each as a ROS parameter with that range and the file's value as default, so a
-setting can come from the file, a parameter file or `-p force.upper:=25.0` alike.
+Every setting has a dotted name (`force.upper`) and a range in `SETTINGS`; node `planner`
+declares each as a ROS parameter, with the installed parameter file config/planner.yaml as
+defaults, so a setting can come from that file, a `--params-file` or `-p force.upper:=25.0`
+alike; `load_planner_config` reads the same file without a node.
 """
 
 from __future__ import annotations
@@ -12,9 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from belt_description.config import (ConfigError, ConfigReader, Setting, check_setting,
-                                     read_settings_file)
-from belt_description.paths import share_file
+from belt_description.config import ConfigError, Setting, check_setting, load_node_settings
 from belt_planner.belt_model import HuntCrossley
 from belt_planner.trajopt import SolverSettings
 
@@ -33,21 +32,27 @@ SETTINGS: dict[str, Setting] = {
     'collision.d_safe': Setting('float', 0.0, 0.1, 'm, clearance kept to the board'),
     'collision.d_check': Setting('float', 0.0, 0.5, 'm, pairs closer than this are linearised'),
     'orientation.max_tilt': Setting('float', 0.0, 1.5, 'rad, tool z axis from straight down'),
-    'tolerances.waypoint': Setting('float', 1e-6, 0.05, 'm'),
-    'tolerances.goal': Setting('float', 1e-6, 0.05, 'm'),
-    'tolerances.force': Setting('float', 1e-6, 50.0, 'N'),
-    'tolerances.collision': Setting('float', 1e-6, 0.05, 'm'),
+    'tolerances.waypoint': Setting('float', 1e-6, 0.05, 'm a returned path may miss a '
+                                   'waypoint by'),
+    'tolerances.goal': Setting('float', 1e-6, 0.05, 'm a returned path may miss the goal by'),
+    'tolerances.force': Setting('float', 1e-6, 50.0, 'N a returned path may leave the band by'),
+    'tolerances.collision': Setting('float', 1e-6, 0.05, 'm a returned path may come inside '
+                                    'd_safe by'),
     'tolerances.tilt': Setting('float', 1e-6, 0.5, 'sine of the tilt'),
     'solver.trust_box': Setting('float', 1e-4, 3.0, 'rad, initial trust region half-width'),
-    'solver.min_trust_box': Setting('float', 1e-8, 0.1, 'rad'),
+    'solver.min_trust_box': Setting('float', 1e-8, 0.1, 'rad, the trust box below which it '
+                                     'stops'),
     'solver.improve_ratio': Setting('float', 0.01, 0.99, 'accept above this true/model ratio'),
-    'solver.trust_shrink': Setting('float', 0.01, 0.99, ''),
-    'solver.trust_expand': Setting('float', 1.01, 10.0, ''),
-    'solver.initial_penalty': Setting('float', 1e-3, 1e6, 'mu0'),
-    'solver.penalty_scale': Setting('float', 1.01, 1e3, 'mu <- scale * mu'),
-    'solver.max_penalty_increases': Setting('int', 0, 20, ''),
+    'solver.trust_shrink': Setting('float', 0.01, 0.99, 'trust box factor after a rejected '
+                                   'step'),
+    'solver.trust_expand': Setting('float', 1.01, 10.0, 'trust box factor after an accepted '
+                                   'step'),
+    'solver.initial_penalty': Setting('float', 1e-3, 1e6, 'first penalty weight (mu0)'),
+    'solver.penalty_scale': Setting('float', 1.01, 1e3, 'penalty raise factor (mu <- scale mu)'),
+    'solver.max_penalty_increases': Setting('int', 0, 20, 'penalty raises before giving up'),
     'solver.max_iterations': Setting('int', 1, 1000, 'QP solves per penalty level'),
-    'solver.min_approx_improve': Setting('float', 1e-12, 1.0, ''),
+    'solver.min_approx_improve': Setting('float', 1e-12, 1.0, 'convergence: least model '
+                                         'improvement worth another step'),
     'batch.count': Setting('int', 1, 100000, 'paths per batch'),
     'batch.seed': Setting('int', 0, 2 ** 31 - 1, 'seed of the waypoint randomisation'),
     'batch.workers': Setting('int', 1, 64, 'worker processes'),
@@ -57,7 +62,12 @@ SETTINGS: dict[str, Setting] = {
     'batch.force_min_fraction': Setting('float', 0.0, 1.0, 'of the force band'),
     'batch.force_max_fraction': Setting('float', 0.0, 1.0, 'of the force band'),
     'batch.output_dir': Setting('str', description='directory that receives batch bags'),
+    'waypoints.fractions': Setting('float[]', 0.01, 0.99, 'fraction of the path at which each '
+                                   'via point is reached, strictly increasing'),
+    'waypoints.board_xyz': Setting('float[]', -1.0, 1.0, 'm, gripper via points in the board '
+                                   'frame, x y z of each in turn'),
 }
+PACKAGE, NODE = 'belt_planner', 'planner'
 
 
 @dataclass(frozen=True)
@@ -103,34 +113,19 @@ class PlannerConfig:
     batch: BatchSettings
 
 
-def default_config_path() -> Path:
-    return share_file('config', 'planner.yaml', package='belt_planner')
+def read_waypoints(values: dict, source: str) -> tuple[Waypoint, ...]:
+    fractions, flat = values['waypoints.fractions'], values['waypoints.board_xyz']
+    if not fractions or len(flat) != 3 * len(fractions):
+        raise ConfigError(source, 'waypoints.board_xyz', f'must hold 3 numbers for each of the '
+                          f'{len(fractions)} fractions, got {len(flat)}')
+    if list(fractions) != sorted(fractions) or len(set(fractions)) != len(fractions):
+        raise ConfigError(source, 'waypoints.fractions', f'must strictly increase, got '
+                          f'{list(fractions)}')
+    return tuple(Waypoint(fraction=float(fraction), board_xyz=np.array(flat[3 * i:3 * i + 3]))
+                 for i, fraction in enumerate(fractions))
 
 
-def read_settings(path: Path | str | None = None
-                  ) -> tuple[dict[str, float | int | str], tuple[Waypoint, ...]]:
-    """The file's settings by dotted name, and its waypoints."""
-    path = Path(path) if path is not None else default_config_path()
-    values, reader = read_settings_file(path, SETTINGS)
-    raw = reader.raw('waypoints')
-    if not isinstance(raw, list) or not raw:
-        raise reader.error('waypoints', 'must be a non-empty list of {fraction, board_xyz}')
-    waypoints = []
-    for index, item in enumerate(raw):
-        entry = ConfigReader(path, item if isinstance(item, dict) else {},
-                             f'waypoints[{index}].')
-        waypoints.append(Waypoint(
-            fraction=entry.number('fraction', minimum=0.01, maximum=0.99),
-            board_xyz=np.array(entry.vector('board_xyz', 3, minimum=-1.0, maximum=1.0))))
-        entry.finish()
-    fractions = [w.fraction for w in waypoints]
-    if fractions != sorted(fractions) or len(set(fractions)) != len(fractions):
-        raise reader.error('waypoints', f'fractions must strictly increase, got {fractions}')
-    reader.finish()
-    return values, tuple(waypoints)
-
-
-def build_config(values: dict[str, float | int | str], waypoints: tuple[Waypoint, ...],
+def build_config(values: dict[str, float | int | str | list],
                  source: str = 'planner settings') -> PlannerConfig:
     """Validate settings by dotted name (ranges and relations) into a PlannerConfig."""
     def problem(name: str, text: str) -> ConfigError:
@@ -165,7 +160,7 @@ def build_config(values: dict[str, float | int | str], waypoints: tuple[Waypoint
         max_tilt=float(values['orientation.max_tilt']),
         tolerances=Tolerances(**{key: float(values[f'tolerances.{key}'])
                                  for key in ('waypoint', 'goal', 'force', 'collision', 'tilt')}),
-        solver=solver, waypoints=waypoints,
+        solver=solver, waypoints=read_waypoints(values, source),
         batch=BatchSettings(
             count=int(values['batch.count']), seed=int(values['batch.seed']),
             workers=int(values['batch.workers']),
@@ -177,10 +172,9 @@ def build_config(values: dict[str, float | int | str], waypoints: tuple[Waypoint
 
 
 def load_planner_config(path: Path | str | None = None,
-                        overrides: dict[str, float | int | str] | None = None) -> PlannerConfig:
-    values, waypoints = read_settings(path)
-    unknown = set(overrides or {}) - set(values)
-    if unknown:
-        raise ConfigError(path or default_config_path(), sorted(unknown)[0], 'unknown setting')
-    values.update(overrides or {})
-    return build_config(values, waypoints, str(path or default_config_path()))
+                        overrides: dict[str, float | int | str | list] | None = None
+                        ) -> PlannerConfig:
+    """The planner's configuration without a node: the installed parameter file (or
+    `path`, in the same format) with `overrides` by dotted name."""
+    values = load_node_settings(PACKAGE, NODE, SETTINGS, overrides, path)
+    return build_config(values, str(path or 'planner parameters'))

@@ -4,8 +4,9 @@ Variables: the joint configurations q_0 ... q_{T-1} (driver order), flattened. C
 the joint-space path length `w sum_t |q_{t+1} - q_t|^2`, its weight w set against the
 penalty coefficients below (w = 1e4: a 1e-3 rad^2 longer path costs what a 1 cm waypoint
 miss does at the first penalty; weighting the cost up from 1 cut OSQP's iterations six-fold
-on the benchmark tasks, because the subproblems are then less like linear programmes). Hard: q_0 = start, joint limits
-(and the trust box, added by the optimiser). Penalised, linearised at each iterate:
+on the benchmark tasks, because the subproblems are then less like linear programmes).
+Hard: q_0 = start, joint limits (and the trust box, added by the optimiser). Penalised,
+linearised at each iterate:
 - `waypoint`, `goal`: the gripper point at its timestep equals the target (equalities);
 - `orientation`: the tool z axis stays within `max_tilt` of straight down into the board
   (its board-frame x and y components within +-sin(max_tilt));
@@ -29,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
 
-from belt_description.kinematics import IkOptions, Kinematics
+from belt_common.kinematics import IkOptions, Kinematics
 from belt_description.task_board import TaskBoard
 from belt_planner.belt_model import BeltModel
 from belt_planner.planner_config import PlannerConfig

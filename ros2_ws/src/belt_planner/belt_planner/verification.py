@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from belt_description.joint_path import JointPath
-from belt_description.kinematics import Kinematics
+from belt_common.joint_path import JointPath
+from belt_common.kinematics import Kinematics
 from belt_planner.belt_model import BeltModel
 from belt_planner.planner_config import PlannerConfig
 

@@ -7,7 +7,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from belt_description.bags import BagError
+from belt_common.bags import BagError
 from belt_description.robot import load_robot_config
 from belt_planner.batch import TOPICS, generate_batch
 from belt_planner.planner_config import load_planner_config

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 import yaml
 
-from belt_description.process_graph import executable_path
+from belt_common.process_graph import executable_path
+from belt_description.config import read_parameter_file
 from belt_planner.belt_model import HuntCrossley
 from belt_planner.identification import IdentificationError, fit_hunt_crossley
+from belt_planner.planner_config import load_planner_config
 
 TRUE = HuntCrossley(k=1500.0, beta=1.15, lam=900.0)
 
@@ -45,7 +47,7 @@ def test_refuses_degenerate_samples(change, words):
         fit_hunt_crossley(*change(*synthetic(n=100)))
 
 
-def test_identify_cli_reads_a_csv_and_writes_the_planner_section(tmp_path):
+def test_identify_cli_reads_a_csv_and_writes_a_planner_parameter_file(tmp_path):
     d, rate, force = synthetic(seed=1)
     csv = tmp_path / 'pull.csv'
     rows = '\n'.join(f'{i * 0.002},{a},{b},{c}' for i, (a, b, c) in enumerate(zip(d, rate, force)))
@@ -54,9 +56,13 @@ def test_identify_cli_reads_a_csv_and_writes_the_planner_section(tmp_path):
     run = subprocess.run([str(executable_path('belt_planner', 'identify')), str(csv),
                           '--output', str(output)], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr
-    fitted = yaml.safe_load(output.read_text())['hunt_crossley']
+    fitted = yaml.safe_load(output.read_text())['planner']['ros__parameters']['hunt_crossley']
     assert fitted['k'] == pytest.approx(TRUE.k, rel=0.03)
     assert fitted['beta'] == pytest.approx(TRUE.beta, rel=0.03)
+    # The file is one the planner reads as its parameters, after its defaults.
+    config = load_planner_config(overrides={
+        name: value for name, value in read_parameter_file(output, 'planner').items()})
+    assert config.hunt_crossley.k == pytest.approx(fitted['k'])
 
     broken = tmp_path / 'broken.csv'
     broken.write_text('time_s,elongation_m\n0,0.1\n')
@@ -68,7 +74,8 @@ def test_identify_cli_reads_a_csv_and_writes_the_planner_section(tmp_path):
 
 def test_identify_cli_reads_belt_state_from_a_bag(tmp_path):
     from geometry_msgs.msg import Vector3Stamped
-    from belt_description.bags import BagWriter, serialize_cdr
+
+    from belt_common.bags import BagWriter, serialize_cdr
     d, rate, force = synthetic(seed=2)
     with BagWriter(tmp_path / 'pull') as bag:
         bag.add_topic('/sim/belt_state', 'geometry_msgs/msg/Vector3Stamped')

@@ -5,13 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from belt_description.collision import build_collision_model
-from belt_description.config import ConfigError
-from belt_description.kinematics import Kinematics
+from belt_common.collision import build_collision_model
+from belt_common.kinematics import Kinematics
+from belt_description.config import ConfigError, load_node_settings
 from belt_description.task_board import load_task_board
 from belt_planner.belt_model import BeltModel
 from belt_planner.offline_planner import OfflinePlanner
-from belt_planner.planner_config import load_planner_config, read_settings, build_config
+from belt_planner.planner_config import NODE, PACKAGE, SETTINGS, build_config, load_planner_config
 from belt_planner.problem import PlanningError
 from belt_planner.verification import verify_path
 
@@ -103,10 +103,13 @@ def test_a_failed_solve_is_never_a_success(planner):
 
 
 def test_settings_are_validated():
-    values, waypoints = read_settings()
+    values = load_node_settings(PACKAGE, NODE, SETTINGS)
     with pytest.raises(ConfigError, match='exceeds force.upper'):
-        build_config({**values, 'force.lower': 50.0}, waypoints)
+        build_config({**values, 'force.lower': 50.0})
     with pytest.raises(ConfigError, match='path.timesteps: must be >= 3'):
-        build_config({**values, 'path.timesteps': 1}, waypoints)
-    with pytest.raises(ConfigError, match='unknown setting'):
+        build_config({**values, 'path.timesteps': 1})
+    with pytest.raises(ConfigError, match='must hold 3 numbers for each of the 2 fractions'):
+        build_config({**values, 'waypoints.board_xyz': [0.08, 0.0, 0.08]})
+    with pytest.raises(ConfigError, match=r"force.middle: is not a parameter of planner "
+                                          r"\(closest: 'force.lower'\)"):
         load_planner_config(overrides={'force.middle': 3.0})

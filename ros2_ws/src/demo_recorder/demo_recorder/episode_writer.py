@@ -7,7 +7,8 @@ so compressing a chunk or a slow disk never delays taking messages out of DDS. A
 (SIGKILL, power loss) loses at most the last `flush_period` of the episode, and
 `recover_bag` rebuilds the rest. Writing only at the flush costs nothing in crash safety
 (a message is safe only once its chunk is on disk) and saves CPU: one wake-up per period
-instead of one per message, and the writer's code stays warm for the whole batch. A write error (disk full, file too large) stops writing, not the node:
+instead of one per message, and the writer's code stays warm for the whole batch. A write
+error (disk full, file too large) stops writing, not the node:
 the error is kept and reported, later messages are counted as dropped.
 """
 
@@ -20,8 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping
 
-from belt_description.bags import BagError, BagWriter
-
+from belt_common.bags import BagError, BagWriter
 
 
 @dataclass

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from belt_description.bags import parse_qos_profiles
-
+from belt_common.bags import parse_qos_profiles
 from demo_recorder.bag_reader import Bag, BagMessage
 
 CLOCK_TOPIC = '/clock'

@@ -17,28 +17,60 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from dataclasses import dataclass
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterValueException, ParameterUninitializedException
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rosgraph_msgs.msg import Clock
 
-from belt_description.config import ConfigError
-from belt_description.ros_helpers import init_rclpy, message_class
-
+from belt_common.messages import message_class
+from belt_common.node_main import init_rclpy
+from belt_common.parameters import NodeParameters
+from belt_description.config import ConfigError, Setting
 from demo_recorder.bag_reader import BagReadError, read_bag
 from demo_recorder.playback import CLOCK_TOPIC, OfferedQos, offer_qos, plan_playback
 
+SETTINGS: dict[str, Setting] = {
+    'bag': Setting('str', description='bag directory or .mcap file to play', read_only=True,
+                   may_be_empty=True),
+    'rate': Setting('float', 0.01, 100.0, 'playback speed factor', read_only=True),
+    'loop': Setting('bool', description='start again at the end', read_only=True),
+    'start_offset': Setting('float', 0.0, 1e6, 's after the first message to start from',
+                            read_only=True),
+    'topics': Setting('str[]', description='topics to play (empty: all)', read_only=True),
+    'clock_hz': Setting('float', 0.0, 1000.0, 'publish /clock with the bag time at this rate '
+                        '(0: off; a recorded /clock is then not played)', read_only=True),
+    'wait_for_subscribers': Setting('float', 0.0, 600.0, 'wait up to this many s for every '
+                                    'topic to have a subscriber', read_only=True),
+}
 
-def _range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high)]
+
+@dataclass(frozen=True)
+class PlayerConfig:
+    bag: str
+    rate: float
+    loop: bool
+    start_offset: float
+    topics: tuple[str, ...]     # empty: all
+    clock_hz: float
+    wait_for_subscribers: float
+
+
+def build_config(values: dict) -> PlayerConfig:
+    if not values['bag']:
+        raise ConfigError('player parameters', 'bag', 'give the bag to play (-p bag:=PATH)')
+    return PlayerConfig(**{**values, 'topics': tuple(values['topics'])})
 
 
 def qos_profile(offered: OfferedQos) -> QoSProfile:
@@ -56,40 +88,16 @@ class PlayerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('player')
-        self.declare_parameter('bag', '', ParameterDescriptor(
-            description='bag directory or .mcap file to play', read_only=True))
-        self.declare_parameter('rate', 1.0, ParameterDescriptor(
-            description='playback speed factor', read_only=True,
-            floating_point_range=_range(0.01, 100.0)))
-        self.declare_parameter('loop', False, ParameterDescriptor(
-            description='start again at the end', read_only=True))
-        self.declare_parameter('start_offset', 0.0, ParameterDescriptor(
-            description='s after the first message to start from', read_only=True,
-            floating_point_range=_range(0.0, 1e6)))
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description='topics to play (unset: all)', read_only=True))
-        self.declare_parameter('clock_hz', 0.0, ParameterDescriptor(
-            description='publish /clock with the bag time at this rate (0: off; a recorded '
-                        '/clock is then not played)', read_only=True,
-            floating_point_range=_range(0.0, 1000.0)))
-        self.declare_parameter('wait_for_subscribers', 0.0, ParameterDescriptor(
-            description='wait up to this many s for every topic to have a subscriber',
-            read_only=True, floating_point_range=_range(0.0, 600.0)))
-        path = self.get_parameter('bag').value
-        if not path:
-            raise ValueError('parameter bag: give the bag to play (-p bag:=PATH)')
-        try:
-            topics = self.get_parameter('topics').value
-        except ParameterUninitializedException:
-            topics = None
-        self.loop = self.get_parameter('loop').value
-        self.clock_hz = self.get_parameter('clock_hz').value
+        config = NodeParameters(self, 'demo_recorder', 'player', SETTINGS, build_config).config
+        self.config = config
+        path, topics = config.bag, list(config.topics) or None
+        self.loop = config.loop
+        self.clock_hz = config.clock_hz
         self.bag = read_bag(path)
         for note in self.bag.notes:
             self.get_logger().warning(note)
         self.plan = plan_playback(self.bag, topics=topics,
-                                  start_offset=self.get_parameter('start_offset').value,
-                                  rate=self.get_parameter('rate').value,
+                                  start_offset=config.start_offset, rate=config.rate,
                                   publish_clock=self.clock_hz > 0.0)
         self.publishers_by_topic = {}
         missing = {}
@@ -113,7 +121,7 @@ class PlayerNode(Node):
         self.published = 0
 
     def wait_for_subscribers(self) -> None:
-        timeout = self.get_parameter('wait_for_subscribers').value
+        timeout = self.config.wait_for_subscribers
         deadline = time.monotonic() + timeout
         while timeout > 0 and not self.stopping.is_set() and time.monotonic() < deadline:
             lonely = [t for t, p in self.publishers_by_topic.items()
@@ -180,7 +188,7 @@ def main(args: list[str] | None = None) -> int:
         print(f'error: {error}', file=sys.stderr)
         return 2
     except (_rclpy.RCLError, RuntimeError):  # after BagReadError, itself a RuntimeError
-        if rclpy.ok():  # not the SIGINT shutdown race (see belt_description.ros_helpers)
+        if rclpy.ok():  # not the SIGINT shutdown race (see belt_common.node_main)
             raise
     finally:
         if node is not None:

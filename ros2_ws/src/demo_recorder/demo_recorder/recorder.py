@@ -9,7 +9,8 @@ bag and reports, per topic, the messages received and written.
 
 Log time is the receive time on the node clock: the middleware's reception stamp on system
 time, the node clock when the executor hands the message over with `use_sim_time:=true`
-(sim time from /clock); publish time is the sender's source timestamp. Writing happens on a writer thread (`EpisodeWriter`) that
+(sim time from /clock); publish time is the sender's source timestamp. Writing happens on a
+writer thread (`EpisodeWriter`) that
 flushes a complete chunk every `flush_period` s, so a crash loses at most that much.
 
 Episode metadata are the parameters `episode.path_id`, `episode.operator`, `episode.seed`,
@@ -20,25 +21,62 @@ record `episode`, so even a crashed episode keeps them) and again at stop (recor
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from std_srvs.srv import Trigger
 
-from belt_description.bags import BagError, qos_profiles_yaml
-from belt_description.ros_helpers import message_class, run_node
-
+from belt_common.bags import BagError, qos_profiles_yaml
+from belt_common.messages import message_class
+from belt_common.node_main import run_node
+from belt_common.parameters import NodeParameters
+from belt_description.config import ConfigError, Setting
 from demo_recorder.episode_writer import EpisodeWriter
 
-DEFAULT_TOPICS = ['/joint_states', '/force_torque_sensor_broadcaster/wrench',
-                  '/hybrid_controller/tool_pose', '/planner/path', '/planner/trajectory',
-                  '/hybrid_controller/correction', '/human/wrench', '/clock']
-EPISODE_FIELDS = {'path_id': '', 'operator': '', 'seed': -1, 'outcome': '', 'notes': ''}
+EPISODE_FIELDS = ('path_id', 'operator', 'seed', 'outcome', 'notes')
+SETTINGS: dict[str, Setting] = {
+    'topics': Setting('str[]', description='absolute names of the topics recorded in each '
+                      'episode', read_only=True),
+    'output_dir': Setting('str', description='directory that receives one bag directory per '
+                          'episode'),
+    'flush_period': Setting('float', 0.05, 10.0, 's between chunk flushes (the most a crash '
+                            'can lose)'),
+    'queue_depth': Setting('int', 1, 100000, 'subscription queue depth per topic (2 s at '
+                           '500 Hz)', read_only=True),
+    **{f'episode.{name}': Setting('str', description=f'episode metadata {name!r}, read at '
+                                  'start and at stop', may_be_empty=True)
+       for name in EPISODE_FIELDS if name != 'seed'},
+    'episode.seed': Setting('int', -1, 2 ** 63 - 1, "episode metadata 'seed', read at start "
+                            'and at stop; -1 = none'),
+}
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    topics: tuple[str, ...]
+    output_dir: Path
+    flush_period: float
+    queue_depth: int
+    episode: dict[str, str]  # metadata by `episode.<name>`
+
+
+def build_config(values: dict, source: str = 'recorder parameters') -> RecorderConfig:
+    for topic in values['topics']:
+        try:
+            validate_full_topic_name(topic)
+        except Exception as error:  # rclpy raises its own name-validation exceptions
+            raise ConfigError(source, 'topics', str(error)) from None
+    return RecorderConfig(topics=tuple(values['topics']),
+                          output_dir=Path(values['output_dir']).expanduser(),
+                          flush_period=values['flush_period'],
+                          queue_depth=values['queue_depth'],
+                          episode={f'episode.{name}': str(values[f'episode.{name}'])
+                                   for name in EPISODE_FIELDS})
 RESCAN_PERIOD = 0.5  # s between looks for new publishers during an episode
 
 
@@ -67,26 +105,8 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__('recorder')
-        self.declare_parameter('topics', DEFAULT_TOPICS, ParameterDescriptor(
-            description='absolute names of the topics recorded in each episode'))
-        self.declare_parameter('output_dir', 'demos', ParameterDescriptor(
-            description='directory that receives one bag directory per episode'))
-        self.declare_parameter('flush_period', 0.5, ParameterDescriptor(
-            description='s between chunk flushes (the most a crash can lose)',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=10.0)]))
-        self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
-            description='subscription queue depth per topic (2 s at 500 Hz)', read_only=True,
-            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
-        for name, default in EPISODE_FIELDS.items():
-            self.declare_parameter(f'episode.{name}', default, ParameterDescriptor(
-                description=f'episode metadata {name!r}, read at start and at stop'
-                + ('; -1 = none' if name == 'seed' else '')))
-        for topic in self.get_parameter('topics').value:
-            try:
-                validate_full_topic_name(topic)
-            except Exception as error:  # rclpy raises its own name-validation exceptions
-                raise ValueError(f'parameter topics: {error}') from None
-        self.queue_depth = self.get_parameter('queue_depth').value
+        self.parameters = NodeParameters(self, 'demo_recorder', 'recorder', SETTINGS, build_config)
+        self.queue_depth = self.parameters.config.queue_depth
         self._episode: EpisodeWriter | None = None
         self._subscriptions = []
         self._unrecordable: dict[str, str] = {}  # topic -> why it cannot be recorded
@@ -96,23 +116,18 @@ class RecorderNode(Node):
         self.create_timer(RESCAN_PERIOD, self._subscribe_available)
         self.create_timer(1.0, self._publish_diagnostics)
 
-    def _episode_fields(self) -> dict[str, str]:
-        fields = {f'episode.{name}': self.get_parameter(f'episode.{name}').value
-                  for name in EPISODE_FIELDS}
-        return {key: str(value) for key, value in fields.items()}
-
     def _on_start(self, request: Trigger.Request, response: Trigger.Response):
         if self._episode is not None:
             response.message = f'an episode is already being recorded into ' \
                                f'{self._episode.bag_path}'
             return response
-        output_dir = Path(self.get_parameter('output_dir').value).expanduser()
-        fields = self._episode_fields()
+        config = self.parameters.config
+        output_dir, fields = config.output_dir, config.episode
         try:
             output_dir.mkdir(parents=True, exist_ok=True)
             bag_path = episode_directory(output_dir)
-            episode = EpisodeWriter(bag_path, flush_period=self.get_parameter(
-                'flush_period').value, custom_metadata=fields, on_error=self._on_write_error)
+            episode = EpisodeWriter(bag_path, flush_period=config.flush_period,
+                                    custom_metadata=fields, on_error=self._on_write_error)
             episode.add_metadata('episode', {**fields, 'episode.started': _now_iso()})
         except (OSError, BagError) as error:
             response.message = f'cannot record into {output_dir}: {error}'
@@ -121,8 +136,7 @@ class RecorderNode(Node):
         self._episode = episode
         self._unrecordable = {}
         self._subscribe_available()
-        missing = [topic for topic in self.get_parameter('topics').value
-                   if not episode.has_topic(topic)]
+        missing = [topic for topic in config.topics if not episode.has_topic(topic)]
         response.success = True
         response.message = (f'recording {sorted(episode.received)} into {bag_path}'
                             + (f'; waiting for publishers on {missing}' if missing else ''))
@@ -139,7 +153,7 @@ class RecorderNode(Node):
         if episode is None:
             return
         advertised = dict(self.get_topic_names_and_types())
-        for topic in self.get_parameter('topics').value:
+        for topic in self.parameters.config.topics:
             if episode.has_topic(topic) or topic in self._unrecordable \
                     or not advertised.get(topic):
                 continue
@@ -191,7 +205,7 @@ class RecorderNode(Node):
             self.destroy_subscription(subscription)
         self._subscriptions = []
         episode, self._episode = self._episode, None
-        fields = self._episode_fields()
+        fields = self.parameters.config.episode
         episode.add_metadata('episode_end', {**fields, 'episode.stopped': _now_iso()})
         episode.set_custom_data(fields)
         return episode.close()

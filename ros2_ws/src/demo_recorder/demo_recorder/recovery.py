@@ -15,8 +15,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from belt_description.bags import BagError, BagWriter, mcap_file_name
-
+from belt_common.bags import BagError, BagWriter, mcap_file_name
 from demo_recorder.bag_reader import Bag, BagReadError, read_bag
 
 INTERRUPTED_SUFFIX = '.interrupted'

@@ -4,14 +4,17 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pytest
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rosbags.typesys import Stores, get_typestore
 
-from rclpy.duration import Duration
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
-
-from belt_description.bags import BagWriter, qos_profiles_yaml
+from belt_common.bags import BagWriter, qos_profiles_yaml
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T = TYPESTORE.types
@@ -100,10 +103,3 @@ def write_episode(path: Path, *, seconds: float = 2.0, rate: float = 500.0,
         return writer  # left open: the caller simulates a crash
     writer.close()
     return None
-
-
-@pytest.fixture
-def episode_bag(tmp_path) -> Path:
-    path = tmp_path / 'episode_a'
-    write_episode(path)
-    return path

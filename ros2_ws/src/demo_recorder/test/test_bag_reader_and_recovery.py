@@ -4,14 +4,13 @@ import shutil
 
 import pytest
 import yaml
+from episode_bags import write_episode
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 
 from demo_recorder.bag_reader import BagReadError, read_bag
 from demo_recorder.recover_bag import main as recover_main
 from demo_recorder.recovery import recover_bag
-
-from episode_bags import episode_bag, write_episode  # noqa: F401 (fixture)
 
 PER_TOPIC = 1000  # 2 s at 500 Hz
 

@@ -5,15 +5,13 @@ import math
 
 import numpy as np
 import pytest
+from episode_bags import LATCHED_QOS, QOS, START_NS, correction, tool_position, tool_yaw
 from scipy.spatial.transform import Rotation
 
 from demo_recorder.bag_reader import read_bag
 from demo_recorder.dataset import DatasetError, episode_arrays, export_dataset, load_episode
 from demo_recorder.export_dataset import main as export_main
 from demo_recorder.playback import REPLAY_HISTORY_DEPTH, offer_qos, plan_playback
-
-from episode_bags import (LATCHED_QOS, QOS, START_NS, correction, episode_bag,  # noqa: F401
-                          tool_position, tool_yaw)
 
 
 def test_episode_arrays_are_aligned_on_the_overlap_grid(episode_bag):
@@ -63,7 +61,7 @@ def test_export_writes_npz_and_index_and_skips_bad_bags_with_reasons(episode_bag
 
 
 def test_an_episode_without_tool_pose_is_not_exportable(tmp_path):
-    from belt_description.bags import BagWriter
+    from belt_common.bags import BagWriter
     with BagWriter(tmp_path / 'empty') as writer:
         writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState', QOS)
     with pytest.raises(DatasetError, match='no /hybrid_controller/tool_pose'):

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
-from belt_description.kinematics import Kinematics
+from belt_common.kinematics import Kinematics
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 

@@ -1,4 +1,5 @@
-"""The controller's configuration: config/controller.yaml as validated settings (no rclpy)."""
+"""The controller's configuration as validated settings (no rclpy): the parameters of node
+`hybrid_controller`, whose defaults are the installed config/hybrid_controller.yaml."""
 
 from __future__ import annotations
 
@@ -8,12 +9,12 @@ from typing import Any
 
 import numpy as np
 
-from belt_description.config import ConfigError, Setting, check_setting, read_settings_file
-from belt_description.paths import share_file
+from belt_description.config import ConfigError, Setting, check_setting, load_node_settings
 from hybrid_controller.control_law import ControlGains, Payload
 from hybrid_controller.safety import SafetyLimits
 
 REFERENCE_TYPES = ('trajectory', 'path')
+PACKAGE, NODE = 'hybrid_controller', 'hybrid_controller'
 SETTINGS: dict[str, Setting] = {
     'loop.rate_hz': Setting('float', 50.0, 1000.0, 'control loop rate (Hz)', read_only=True),
     'loop.realtime_priority': Setting('int', 0, 98, 'SCHED_FIFO priority of the loop thread; '
@@ -32,31 +33,41 @@ SETTINGS: dict[str, Setting] = {
     'loop.tare_on_start': Setting('bool', description='take the wrench bias at each start'),
     'topics.reference': Setting('str', description='reference topic', read_only=True),
     'topics.reference_type': Setting('str', description='trajectory (JointTrajectory) or path '
-                                     '(nav_msgs/Path)', read_only=True),
+                                     '(nav_msgs/Path)', read_only=True,
+                                     choices=REFERENCE_TYPES),
     'topics.wrench': Setting('str', description='wrist WrenchStamped topic', read_only=True),
     'topics.guidance': Setting('str', description="guidance handle WrenchStamped topic the "
                                "admittance acts on ('none': the wrist wrench)", read_only=True),
     'task.selection': Setting('int[3]', 0, 1, '1 = position axis, 0 = force axis (x, y, z)'),
     'task.force_setpoint': Setting('float[3]', -200.0, 200.0, 'N on the force axes'),
-    'admittance.mass': Setting('float[3]', 0.01, 1000.0, 'kg'),
-    'admittance.damping': Setting('float[3]', 0.01, 1e5, 'N s/m'),
-    'admittance.stiffness': Setting('float[3]', 0.0, 1e6, 'N/m (0: free)'),
-    'admittance.max_offset': Setting('float', 1e-4, 0.5, 'm'),
-    'force.kp': Setting('float[3]', 0.0, 1.0, 'm/s per N'),
-    'force.ki': Setting('float[3]', 0.0, 10.0, 'm/s per N s'),
-    'force.integral_limit': Setting('float', 1e-3, 1e3, 'N s'),
-    'motion.position_gain': Setting('float', 0.1, 1000.0, '1/s'),
-    'motion.orientation_gain': Setting('float', 0.1, 1000.0, '1/s'),
-    'motion.max_linear_speed': Setting('float', 1e-3, 2.0, 'm/s'),
-    'motion.max_angular_speed': Setting('float', 1e-3, 6.0, 'rad/s'),
-    'motion.ik_damping': Setting('float', 1e-6, 1.0, ''),
+    'admittance.mass': Setting('float[3]', 0.01, 1000.0, 'admittance mass per axis (kg)'),
+    'admittance.damping': Setting('float[3]', 0.01, 1e5, 'admittance damping per axis (N s/m)'),
+    'admittance.stiffness': Setting('float[3]', 0.0, 1e6, 'admittance stiffness per axis (N/m; '
+                                    '0: a person moves the tool freely)'),
+    'admittance.max_offset': Setting('float', 1e-4, 0.5, 'largest compliant offset from the '
+                                     'reference (m)'),
+    'force.kp': Setting('float[3]', 0.0, 1.0, 'force regulation, proportional (m/s per N)'),
+    'force.ki': Setting('float[3]', 0.0, 10.0, 'force regulation, integral (m/s per N s)'),
+    'force.integral_limit': Setting('float', 1e-3, 1e3, 'clamp of the force integral (N s)'),
+    'motion.position_gain': Setting('float', 0.1, 1000.0, 'tool position tracking gain (1/s)'),
+    'motion.orientation_gain': Setting('float', 0.1, 1000.0, 'tool orientation tracking gain '
+                                       '(1/s)'),
+    'motion.max_linear_speed': Setting('float', 1e-3, 2.0, 'largest tool speed (m/s)'),
+    'motion.max_angular_speed': Setting('float', 1e-3, 6.0, 'largest tool angular speed '
+                                        '(rad/s)'),
+    'motion.ik_damping': Setting('float', 1e-6, 1.0, 'damped least-squares damping of the '
+                                 'velocity IK'),
     'sensor.cutoff_hz': Setting('float', 0.1, 250.0, 'wrench low-pass cutoff (Hz)'),
     'sensor.payload_mass': Setting('float', 0.0, 20.0, 'kg below the sensor'),
-    'sensor.payload_com': Setting('float[3]', -0.5, 0.5, 'm, sensor frame'),
-    'safety.joint_state_timeout': Setting('float', 0.001, 1.0, 's'),
-    'safety.wrench_timeout': Setting('float', 0.001, 1.0, 's'),
-    'safety.wrench_limit': Setting('float[6]', 0.1, 1000.0, 'N, N m'),
-    'safety.max_reference_jump': Setting('float', 1e-4, 1.0, 'm'),
+    'sensor.payload_com': Setting('float[3]', -0.5, 0.5, 'centre of mass of the payload below '
+                                  'the sensor (m, sensor frame)'),
+    'safety.joint_state_timeout': Setting('float', 0.001, 1.0, 'hold when the joint state is '
+                                          'older (s)'),
+    'safety.wrench_timeout': Setting('float', 0.001, 1.0, 'hold when the wrench is older (s)'),
+    'safety.wrench_limit': Setting('float[6]', 0.1, 1000.0, 'hold beyond this wrist force and '
+                                   'torque (N, N m)'),
+    'safety.max_reference_jump': Setting('float', 1e-4, 1.0, 'hold on a reference step larger '
+                                         'than this in one cycle (m)'),
 }
 
 
@@ -80,23 +91,10 @@ class ControllerConfig:
     safety: SafetyLimits
 
 
-def default_config_path() -> Path:
-    return share_file('config', 'controller.yaml', package='hybrid_controller')
-
-
-def read_settings(path: Path | str | None = None) -> dict[str, Any]:
-    values, reader = read_settings_file(path or default_config_path(), SETTINGS)
-    reader.finish()
-    return values
-
-
 def build_config(values: dict[str, Any], source: str = 'controller settings'
                  ) -> ControllerConfig:
     values = {name: check_setting(source, name, setting, values[name])
               for name, setting in SETTINGS.items()}
-    if values['topics.reference_type'] not in REFERENCE_TYPES:
-        raise ConfigError(source, 'topics.reference_type',
-                          f'must be one of {REFERENCE_TYPES}, got {values["topics.reference_type"]!r}')
     try:
         gains = ControlGains(
             selection=np.array(values['task.selection'], dtype=float),
@@ -134,5 +132,9 @@ def build_config(values: dict[str, Any], source: str = 'controller settings'
         safety=safety)
 
 
-def load_controller_config(path: Path | str | None = None) -> ControllerConfig:
-    return build_config(read_settings(path), str(path or default_config_path()))
+def load_controller_config(path: Path | str | None = None,
+                           overrides: dict[str, Any] | None = None) -> ControllerConfig:
+    """The configuration without a node: the installed parameter file (or `path`, in the
+    same format) with `overrides` by dotted name."""
+    return build_config(load_node_settings(PACKAGE, NODE, SETTINGS, overrides, path),
+                        str(path or 'hybrid_controller parameters'))

@@ -43,7 +43,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -51,17 +50,25 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from belt_description.kinematics import Kinematics
-from belt_description.messages import (joint_path_from_message, matrix_to_pose, pose_to_matrix,
-                                       time_to_nanoseconds)
-from belt_description.ros_helpers import (COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS,
-                                          STATE_SUBSCRIBER_QOS, current_settings,
-                                          CpuLatencyRequest, declare_settings, request_cpu,
-                                          request_realtime_priority,
-                                          run_node)
+from belt_common.kinematics import Kinematics
+from belt_common.messages import (
+    joint_path_from_message,
+    matrix_to_pose,
+    pose_to_matrix,
+    time_to_nanoseconds,
+)
+from belt_common.node_main import run_node
+from belt_common.parameters import NodeParameters
+from belt_common.qos import COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_QOS
+from belt_common.realtime import CpuLatencyRequest, request_cpu, request_realtime_priority
 from hybrid_controller.control_law import HybridControlLaw, Reference
-from hybrid_controller.controller_config import (SETTINGS, ControllerConfig, build_config,
-                                                 default_config_path, read_settings)
+from hybrid_controller.controller_config import (
+    NODE,
+    PACKAGE,
+    SETTINGS,
+    ControllerConfig,
+    build_config,
+)
 from hybrid_controller.reference import ToolReference
 from hybrid_controller.safety import SafetyMonitor, vector_problem
 from hybrid_controller.serialized import CommandWriter, JointStateReader, read_wrench
@@ -146,14 +153,12 @@ def _quantile(values: np.ndarray, q: float) -> float:
 class HybridControllerNode(Node):
 
     def __init__(self) -> None:
-        super().__init__('hybrid_controller')
-        self.declare_parameter('config_file', str(default_config_path()), ParameterDescriptor(
-            description='controller YAML whose values are the defaults of every setting',
-            read_only=True))
-        declare_settings(self, SETTINGS, read_settings(self.get_parameter('config_file').value))
-        self.config: ControllerConfig = build_config(current_settings(self, SETTINGS),
-                                                     'hybrid_controller parameters')
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        super().__init__(NODE)
+        self.parameters = NodeParameters(
+            self, PACKAGE, NODE, SETTINGS,
+            lambda values: build_config(values, 'hybrid_controller parameters'),
+            self._reconfigure)
+        self.config: ControllerConfig = self.parameters.config
         self.kinematics = Kinematics()
         self.joint_names = self.kinematics.config.joint_names
         self.base_frame = self.kinematics.config.base_frame
@@ -382,19 +387,11 @@ class HybridControllerNode(Node):
             return
         self._set_reference(reference, self.config.reference_topic)
 
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        """Validate a change against the whole configuration before it takes effect."""
-        values = current_settings(self, SETTINGS)
-        values.update({p.name: list(p.value) if SETTINGS[p.name].length else p.value
-                       for p in parameters if p.name in SETTINGS})
-        try:
-            config = build_config(values, 'hybrid_controller parameters')
-        except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
+    def _reconfigure(self, config: ControllerConfig) -> None:
+        """An accepted parameter change: the loop takes the new configuration next cycle."""
         with self._lock:
             self.config = config
             self._requests.append('reconfigure')
-        return SetParametersResult(successful=True)
 
     # --- services -----------------------------------------------------------------------
 

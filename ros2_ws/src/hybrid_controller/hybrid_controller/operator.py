@@ -2,7 +2,7 @@
 
 It reads the simulator's truth (`/sim/truth`, for the target pulley's real offset), the
 measured tool pose, the controller's live correction (so it sees the reference as tool
-minus correction) and the path the controller follows (`reference_topic`, nav_msgs/Path,
+minus correction) and the path the controller follows (`topics.reference`, nav_msgs/Path,
 for its duration: the person keeps pace with it), and publishes the push on `/human/wrench`
 (WrenchStamped, base frame), which the simulator applies to the tool; what the person
 intends is published on `~/intended_correction` (Vector3Stamped) for evaluation. What they
@@ -21,16 +21,16 @@ import json
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from belt_description.messages import time_to_nanoseconds
-from belt_description.ros_helpers import (LATCHED_QOS, STATE_PUBLISHER_QOS,
-                                          STATE_SUBSCRIBER_QOS, run_node)
+from belt_common.messages import time_to_nanoseconds
+from belt_common.node_main import run_node
+from belt_common.parameters import NodeParameters
+from belt_common.qos import LATCHED_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_QOS
 from belt_description.task_board import load_task_board
-from hybrid_controller.operator_model import (OffsetIntention, OperatorSettings,
-                                              SeatingIntention, SimulatedOperator)
+from hybrid_controller.operator_config import NODE, PACKAGE, SETTINGS, build_config
+from hybrid_controller.operator_model import OffsetIntention, SeatingIntention, SimulatedOperator
 
 TRUTH_TOPIC = '/sim/truth'
 
@@ -38,44 +38,15 @@ TRUTH_TOPIC = '/sim/truth'
 class OperatorNode(Node):
 
     def __init__(self) -> None:
-        super().__init__('operator')
-        defaults = OperatorSettings()
-        self._settings_names = ['stiffness', 'integral_gain', 'damping', 'reaction_delay',
-                                'force_limit', 'noise_std', 'engage_height', 'full_height',
-                                'integral_limit']
-        for name in self._settings_names:
-            self.declare_parameter(name, getattr(defaults, name), ParameterDescriptor(
-                description=f'operator {name} (see operator_model.py)', read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e4)]))
-        self.declare_parameter('rate_hz', 100.0, ParameterDescriptor(
-            description='push updates per second', read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=10.0, to_value=1000.0)]))
-        self.declare_parameter('seed', 0, ParameterDescriptor(
-            description='seed of the hand tremor', read_only=True,
-            integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]))
-        self.declare_parameter('stale_after', 0.1, ParameterDescriptor(
-            description='s without a correction after which the person lets go',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)]))
-        self.declare_parameter('intention', 'seating', ParameterDescriptor(
-            description="what the person wants: 'seating' (the task's seating motion round "
-                        "the real pulley) or 'offset' (the path shifted onto it near it)",
-            read_only=True))
-        self.declare_parameter('reference_topic', '/planner/path', ParameterDescriptor(
-            description='the path (nav_msgs/Path) the controller follows: its duration '
-                        'paces the seating intention', read_only=True))
-        self.declare_parameter('enabled', True, ParameterDescriptor(
-            description='false: the person keeps their hands off (an uncorrected run)'))
-        settings = OperatorSettings(**{name: float(self.get_parameter(name).value)
-                                       for name in self._settings_names})
-        self.intention_kind = self.get_parameter('intention').value
-        if self.intention_kind not in ('seating', 'offset'):
-            raise ValueError(f"parameter intention must be 'seating' or 'offset', got "
-                             f'{self.intention_kind!r}')
+        super().__init__(NODE)
+        self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS, build_config)
+        config = self.parameters.config
+        self.intention_kind = config.intention
         self.board = load_task_board()
         self._reference_duration: float | None = None
         self._following_since: float | None = None
         self.base_p_groove = self.board.base_T_pulley(self.board.target)[:3, 3]
-        self._settings = settings
+        self._settings = config.person
         self.operator: SimulatedOperator | None = None
         self._tool: np.ndarray | None = None
         self._correction: np.ndarray | None = None
@@ -89,9 +60,8 @@ class OperatorNode(Node):
                                  STATE_SUBSCRIBER_QOS)
         self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
                                  self._on_correction, STATE_SUBSCRIBER_QOS)
-        self.create_subscription(Path, self.get_parameter('reference_topic').value,
-                                 self._on_reference, LATCHED_QOS)
-        self.create_timer(1.0 / self.get_parameter('rate_hz').value, self._update)
+        self.create_subscription(Path, config.reference_topic, self._on_reference, LATCHED_QOS)
+        self.create_timer(1.0 / config.rate_hz, self._update)
         self.get_logger().info('waiting for the simulator truth on ' + TRUTH_TOPIC)
 
     def _now(self) -> float:
@@ -113,7 +83,7 @@ class OperatorNode(Node):
         else:
             intention = OffsetIntention(self._settings, self.base_p_groove, base_offset)
         self.operator = SimulatedOperator(self._settings, intention,
-                                          int(self.get_parameter('seed').value))
+                                          self.parameters.config.seed)
         self.get_logger().info(f'truth: the target pulley is off by '
                                f'{np.round(offset * 1000, 2).tolist()} mm; correcting for it')
 
@@ -135,8 +105,9 @@ class OperatorNode(Node):
 
     def _update(self) -> None:
         now = self._now()
-        following = now - self._correction_time <= self.get_parameter('stale_after').value
-        enabled = self.get_parameter('enabled').value
+        config = self.parameters.config
+        following = now - self._correction_time <= config.stale_after
+        enabled = config.enabled
         if self.operator is None or self._tool is None or not following or not enabled:
             if self.operator is not None:
                 self.operator.reset()  # not guiding: hands off

@@ -17,29 +17,39 @@ import termios
 import threading
 import time
 import tty
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from belt_description.ros_helpers import STATE_PUBLISHER_QOS, run_node
+from belt_common.node_main import run_node
+from belt_common.parameters import NodeParameters
+from belt_common.qos import STATE_PUBLISHER_QOS
+from belt_description.config import Setting
 
 KEYS = {'w': (0, 1.0), 's': (0, -1.0), 'a': (1, 1.0), 'd': (1, -1.0), 'r': (2, 1.0),
         'f': (2, -1.0)}
+MAX_FORCE = 30.0  # N
+SETTINGS = {
+    'force': Setting('float', 0.0, MAX_FORCE, 'N per key press'),
+    'hold': Setting('float', 0.05, 5.0, 's a key press keeps pushing'),
+}
+
+
+@dataclass(frozen=True)
+class TeleopConfig:
+    force: float
+    hold: float
 
 
 class TeleopNode(Node):
 
     def __init__(self) -> None:
         super().__init__('teleop')
-        self.declare_parameter('force', 10.0, ParameterDescriptor(
-            description='N per key press',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=30.0)]))
-        self.declare_parameter('hold', 0.4, ParameterDescriptor(
-            description='s a key press keeps pushing',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=5.0)]))
+        self.parameters = NodeParameters(self, 'hybrid_controller', 'teleop', SETTINGS,
+                                         lambda values: TeleopConfig(**values))
         if not sys.stdin.isatty():
             raise ValueError('teleop reads keys from a terminal; stdin is not one')
         self.publisher = self.create_publisher(WrenchStamped, '/human/wrench',
@@ -60,18 +70,19 @@ class TeleopNode(Node):
                 if not ready:
                     continue
                 key = sys.stdin.read(1)
-                force = self.get_parameter('force').value
+                config = self.parameters.config
+                force = config.force
                 with self._lock:
                     if key in KEYS:
                         axis, sign = KEYS[key]
                         self._push = np.zeros(3)
                         self._push[axis] = sign * force
-                        self._until = time.monotonic() + self.get_parameter('hold').value
+                        self._until = time.monotonic() + config.hold
                     elif key == ' ':
                         self._push, self._until = np.zeros(3), 0.0
                     elif key in '+-':
                         step = 2.0 if key == '+' else -2.0
-                        value = float(np.clip(force + step, 0.0, 30.0))
+                        value = float(np.clip(force + step, 0.0, MAX_FORCE))
                         self.set_parameters([Parameter('force', Parameter.Type.DOUBLE, value)])
                         print(f'force {value:.0f} N', flush=True)
                     elif key == 'q':

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from belt_description.kinematics import Kinematics
-from hybrid_controller.control_law import (ControlGains, HybridControlLaw, Payload, Reference)
+from belt_common.kinematics import Kinematics
+from hybrid_controller.control_law import ControlGains, HybridControlLaw, Payload, Reference
 
 DT = 0.002
 

@@ -5,8 +5,12 @@ import numpy as np
 import pytest
 
 from belt_description.task_board import load_task_board
-from hybrid_controller.operator_model import (OffsetIntention, OperatorSettings,
-                                              SeatingIntention, SimulatedOperator)
+from hybrid_controller.operator_model import (
+    OffsetIntention,
+    OperatorSettings,
+    SeatingIntention,
+    SimulatedOperator,
+)
 
 DT = 0.002
 GROOVE = np.array([0.765, 0.0, 0.03])

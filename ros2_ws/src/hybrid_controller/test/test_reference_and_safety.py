@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from belt_description.joint_path import JointPath
-from belt_description.kinematics import Kinematics
+from belt_common.joint_path import JointPath
+from belt_common.kinematics import Kinematics
 from hybrid_controller.reference import ToolReference
 from hybrid_controller.safety import SafetyLimits, SafetyMonitor
 

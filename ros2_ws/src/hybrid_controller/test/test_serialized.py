@@ -9,8 +9,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hybrid_controller.serialized import (CommandWriter, DecodeError, JointStateReader,
-                                          read_wrench)
+from hybrid_controller.serialized import CommandWriter, DecodeError, JointStateReader, read_wrench
 
 JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
           'wrist_2_joint', 'wrist_3_joint')

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from belt_description.kinematics import IkOptions, Kinematics
+from belt_common.kinematics import IkOptions, Kinematics
 from belt_description.task_board import TaskBoard, load_task_board
 from sim_bridge.truth import Randomisation, nominal_truth, sample_truth
 from sim_bridge.world import SimWorld
@@ -139,7 +139,7 @@ def write_bag(path: Path, rows: np.ndarray) -> int:
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.serialization import serialize_message
 
-    from belt_description.bags import BagWriter
+    from belt_common.bags import BagWriter
 
     message = Vector3Stamped()
     with BagWriter(path, custom_metadata={'experiment': 'belt pull test'}) as bag:
@@ -150,6 +150,41 @@ def write_bag(path: Path, rows: np.ndarray) -> int:
             message.vector.x, message.vector.y, message.vector.z = elongation, rate, tension
             bag.write(BELT_STATE_TOPIC, t_ns, serialize_message(message))
     return len(rows)
+
+
+@dataclass(frozen=True)
+class PullTestResult:
+    samples: int
+    samples_in_tension: int
+    simulated_s: float
+    wall_s: float
+    max_elongation_m: float
+    max_tension_n: float
+    true_loop_stiffness_n_per_m: float   # the truth's, for comparing with the identified one
+
+
+def pull_test(seed: int, output: Path, bag: Path | None = None,
+              schedule: PullSchedule = PullSchedule()) -> PullTestResult:
+    """Run the pull test on the belt of truth `seed` (-1: nominal) in a world of its own;
+    the samples go to the CSV `output` (and the bag `bag`). ValueError, RuntimeError or
+    OSError saying why it could not."""
+    board = load_task_board()
+    truth = nominal_truth(board) if seed < 0 else sample_truth(board, seed, Randomisation())
+    world = SimWorld(board=board, truth=truth)
+    try:
+        began = time.monotonic()
+        rows = run(world, Kinematics(), schedule)
+        elapsed = time.monotonic() - began
+    finally:
+        world.close()
+    write_csv(output, rows)
+    if bag is not None:
+        write_bag(bag, rows)
+    return PullTestResult(samples=len(rows), samples_in_tension=int(np.sum(rows[:, 1] > 0.0)),
+                          simulated_s=float(rows[-1, 0]), wall_s=elapsed,
+                          max_elongation_m=float(rows[:, 1].max()),
+                          max_tension_n=float(rows[:, 3].max()),
+                          true_loop_stiffness_n_per_m=truth.axial_stiffness / truth.rest_length)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -166,25 +201,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         schedule = PullSchedule(tuple(rate * 1e-3 for rate in args.rates),
                                 args.amplitude * 1e-3, args.hold)
-        board = load_task_board()
-        truth = nominal_truth(board) if args.seed < 0 else sample_truth(board, args.seed,
-                                                                        Randomisation())
-        world = SimWorld(board=board, truth=truth)
-        began = time.monotonic()
-        rows = run(world, Kinematics(), schedule)
-        elapsed = time.monotonic() - began
-        world.close()
-        write_csv(args.output, rows)
-        if args.bag is not None:
-            write_bag(args.bag, rows)
+        result = pull_test(args.seed, args.output, args.bag, schedule)
     except (ValueError, RuntimeError, OSError) as error:
         print(f'[pull_test] failed: {error}', file=sys.stderr)
         return 1
-    taut = rows[rows[:, 1] > 0.0]
-    print(f'[pull_test] {len(rows)} samples, {rows[-1, 0]:.2f} s simulated in {elapsed:.2f} s; '
-          f'elongation up to {rows[:, 1].max() * 1e3:.2f} mm, tension up to '
-          f'{rows[:, 3].max():.2f} N ({len(taut)} samples in tension); true loop stiffness '
-          f'{truth.axial_stiffness / truth.rest_length:.0f} N/m; wrote {args.output}')
+    print(f'[pull_test] {result.samples} samples, {result.simulated_s:.2f} s simulated in '
+          f'{result.wall_s:.2f} s; elongation up to {result.max_elongation_m * 1e3:.2f} mm, '
+          f'tension up to {result.max_tension_n:.2f} N ({result.samples_in_tension} samples in '
+          f'tension); true loop stiffness {result.true_loop_stiffness_n_per_m:.0f} N/m; wrote '
+          f'{args.output}')
     return 0
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from belt_description.kinematics import IkOptions, Kinematics
+from belt_common.kinematics import IkOptions, Kinematics
 from belt_description.task_board import TaskBoard
 from sim_bridge.world import SimWorld
 

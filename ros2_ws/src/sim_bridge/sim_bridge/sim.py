@@ -21,8 +21,6 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseArray, Vector3Stamped, WrenchStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -30,11 +28,13 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from belt_description.messages import matrix_to_pose
-from belt_description.ros_helpers import (COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS,
-                                          run_node)
-from sim_bridge.truth import Randomisation, nominal_truth, sample_truth
-from sim_bridge.world import SensorNoise, SimWorld
+from belt_common.messages import matrix_to_pose
+from belt_common.node_main import run_node
+from belt_common.parameters import NodeParameters
+from belt_common.qos import COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS
+from sim_bridge.sim_config import NODE, PACKAGE, SETTINGS, build_config
+from sim_bridge.truth import nominal_truth, sample_truth
+from sim_bridge.world import SimWorld
 
 COMMAND_TOPIC = '/forward_position_controller/commands'
 JOINT_STATE_TOPIC = '/joint_states'
@@ -45,13 +45,8 @@ BELT_STATE_TOPIC = '/sim/belt_state'
 BELT_MARKERS_TOPIC = '/sim/belt_markers'
 PULLEY_POSES_TOPIC = '/sim/pulley_poses'
 TRUTH_TOPIC = '/sim/truth'
-TIME_MODES = ('real_time', 'fast')
 PUBLISHER_CHECK_PERIOD = 250  # steps between looks for a controller on the command topic
 NO_CONTROLLER_WAIT = 1.0      # s a reset waits for a first command with no controller around
-
-
-def _float_range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high)]
 
 
 def _stamp(seconds: float):
@@ -64,75 +59,17 @@ def _stamp(seconds: float):
 class SimNode(Node):
 
     def __init__(self) -> None:
-        super().__init__('sim')
-        declare = self.declare_parameter
-        declare('rate_hz', 500.0, ParameterDescriptor(
-            description='physics and state rate (Hz); the UR10e RTDE rate is 500',
-            read_only=True, floating_point_range=_float_range(100.0, 2000.0)))
-        declare('gui', False, ParameterDescriptor(
-            description='open the PyBullet GUI (needs a display)', read_only=True))
-        declare('time_mode', 'real_time', ParameterDescriptor(
-            description="'real_time' (paced to the wall clock) or 'fast' (as fast as "
-                        'possible, in lockstep with the controller)', read_only=True))
-        declare('with_belt', True, ParameterDescriptor(
-            description='simulate the belt (false: the arm and board only)', read_only=True))
-        declare('seed', -1, ParameterDescriptor(
-            description='truth seed used by ~/reset; -1: the nominal world',
-            integer_range=[IntegerRange(from_value=-1, to_value=2 ** 31 - 1, step=1)]))
-        defaults = Randomisation()
-        for name, high, description in (
-                ('target_offset_radius', 0.01, 'target pulley offset, radius of the disc (m)'),
-                ('rest_length_spread', 0.05, 'belt rest length spread, relative +-'),
-                ('stiffness_spread', 0.5, 'belt stiffness spread, relative +-'),
-                ('damping_spread', 0.9, 'belt damping spread, relative +-'),
-                ('friction_spread', 0.5, 'belt friction spread, absolute +-')):
-            declare(name, getattr(defaults, name), ParameterDescriptor(
-                description=f'{description}; applied at the next ~/reset with seed >= 0',
-                floating_point_range=_float_range(0.0, high)))
-        for axis in ('x', 'y'):
-            declare(f'target_offset_bias_{axis}', 0.0, ParameterDescriptor(
-                description=f'systematic target pulley offset along board {axis} (m), added '
-                            'to the random disc; applied at the next ~/reset with seed >= 0',
-                floating_point_range=_float_range(-0.01, 0.01)))
-        declare('tension_limit', 40.0, ParameterDescriptor(
-            description='belt tension the episode must stay below to succeed (N)',
-            floating_point_range=_float_range(1.0, 500.0)))
-        declare('human_wrench_timeout', 0.1, ParameterDescriptor(
-            description='stop applying /human/wrench this long (sim s) after the last one',
-            floating_point_range=_float_range(0.002, 10.0)))
-        declare('lockstep_timeout', 0.05, ParameterDescriptor(
-            description='fast mode: wall seconds to wait for a command after each state',
-            floating_point_range=_float_range(0.0001, 10.0)))
-        declare('force_noise', SensorNoise.force, ParameterDescriptor(
-            description='wrist sensor force noise, standard deviation (N)', read_only=True,
-            floating_point_range=_float_range(0.0, 50.0)))
-        declare('torque_noise', SensorNoise.torque, ParameterDescriptor(
-            description='wrist sensor torque noise, standard deviation (N m)', read_only=True,
-            floating_point_range=_float_range(0.0, 5.0)))
-        declare('marker_rate_hz', 20.0, ParameterDescriptor(
-            description='rate of /sim/belt_markers (sim Hz)',
-            floating_point_range=_float_range(0.1, 500.0)))
-
-        self.time_mode = self.get_parameter('time_mode').value
-        if self.time_mode not in TIME_MODES:
-            raise ValueError(f"parameter time_mode: must be one of {TIME_MODES}, got "
-                             f"{self.time_mode!r}")
-        rate_hz = self.get_parameter('rate_hz').value
-        noise = SensorNoise(self.get_parameter('force_noise').value,
-                            self.get_parameter('torque_noise').value)
-        # Validate the randomisation now, so a bad spread fails at start, not at reset.
-        self._randomisation()
-        world = SimWorld(timestep=1.0 / rate_hz, gui=self.get_parameter('gui').value,
-                         with_belt=self.get_parameter('with_belt').value, noise=noise)
+        super().__init__(NODE)
+        self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS, build_config)
+        config = self.parameters.config
+        self.time_mode = config.time_mode
+        world = SimWorld(timestep=1.0 / config.rate_hz, gui=config.gui,
+                         with_belt=config.with_belt, noise=config.noise)
         self.world = world
         world.reset(self._truth_from_parameters())
         self.joint_names = list(world.robot_config.joint_names)
         self._lower = world.robot_config.urdf_limits.lower
         self._upper = world.robot_config.urdf_limits.upper
-        self._cached = {name: self.get_parameter(name).value for name in (
-            'tension_limit', 'human_wrench_timeout', 'lockstep_timeout', 'marker_rate_hz')}
-        self.add_on_set_parameters_callback(self._validate_parameters)
-        self.add_post_set_parameters_callback(self._on_parameters_set)
 
         self.joint_state_publisher = self.create_publisher(JointState, JOINT_STATE_TOPIC,
                                                            STATE_PUBLISHER_QOS)
@@ -179,36 +116,15 @@ class SimNode(Node):
         self._thread.start()
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
-            f'simulating the UR10e at {rate_hz:.0f} Hz ({self.time_mode}), belt '
+            f'simulating the UR10e at {config.rate_hz:.0f} Hz ({self.time_mode}), belt '
             f'{"on" if world.belt is not None else "off"}, truth seed {world.truth.seed}')
 
     # --- parameters ----------------------------------------------------------------------
-    def _randomisation(self) -> Randomisation:
-        names = [name for name in Randomisation.__dataclass_fields__
-                 if name != 'min_seated_stretch']
-        return Randomisation(**{name: self.get_parameter(name).value for name in names})
-
     def _truth_from_parameters(self):
-        seed = self.get_parameter('seed').value
+        config = self.parameters.config
         board = self.world.nominal_board
-        return nominal_truth(board) if seed < 0 else sample_truth(board, seed,
-                                                                  self._randomisation())
-
-    def _validate_parameters(self, parameters) -> SetParametersResult:
-        spreads = {parameter.name: parameter.value for parameter in parameters
-                   if parameter.name in Randomisation.__dataclass_fields__}
-        if spreads:
-            try:
-                current = self._randomisation().__dict__
-                Randomisation(**{**current, **spreads})
-            except ValueError as error:
-                return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
-
-    def _on_parameters_set(self, parameters) -> None:
-        for parameter in parameters:
-            if parameter.name in self._cached:
-                self._cached[parameter.name] = parameter.value
+        return (nominal_truth(board) if config.seed < 0
+                else sample_truth(board, config.seed, config.randomisation))
 
     # --- inputs --------------------------------------------------------------------------
     def _on_command(self, message: Float64MultiArray) -> None:
@@ -284,7 +200,7 @@ class SimNode(Node):
 
     def _on_evaluate(self, request, response):
         with self._world_lock:
-            metrics = self.world.evaluate(self._cached['tension_limit'])
+            metrics = self.world.evaluate(self.parameters.config.tension_limit)
         metrics['lockstep_misses'] = self._stats['lockstep_misses']
         metrics['time_mode'] = self.time_mode
         response.success = bool(metrics['success'])
@@ -402,7 +318,7 @@ class SimNode(Node):
         if command is not None:
             self.world.command(command)
             self._stats['commands_applied'] += 1
-        timeout_steps = self._cached['human_wrench_timeout'] / self.world.timestep
+        timeout_steps = self.parameters.config.human_wrench_timeout / self.world.timestep
         if human is not None and self._total_steps - human[2] <= timeout_steps:
             self.world.set_external_wrench(human[0], human[1])
         else:
@@ -413,11 +329,12 @@ class SimNode(Node):
             self._controller_present = self.count_publishers(COMMAND_TOPIC) > 0
         if not self._controller_present:
             return
-        if not self._command_arrived.wait(self._cached['lockstep_timeout']):
+        if not self._command_arrived.wait(self.parameters.config.lockstep_timeout):
             self._stats['lockstep_misses'] += 1
 
     def _markers_due(self) -> bool:
-        interval = max(1, round(1.0 / (self._cached['marker_rate_hz'] * self.world.timestep)))
+        marker_rate_hz = self.parameters.config.marker_rate_hz
+        interval = max(1, round(1.0 / (marker_rate_hz * self.world.timestep)))
         return self._total_steps % interval == 0
 
     def _belt_markers(self) -> MarkerArray:

@@ -29,8 +29,14 @@ from scipy.spatial.transform import Rotation
 
 from belt_description.robot import RobotConfig, load_robot_config
 from belt_description.task_board import TaskBoard, load_task_board
-from sim_bridge.belt import Belt, BeltParameters, BoardSolids, resample_closed, seated_path, \
-    start_path
+from sim_bridge.belt import (
+    Belt,
+    BeltParameters,
+    BoardSolids,
+    resample_closed,
+    seated_path,
+    start_path,
+)
 from sim_bridge.evaluation import seating
 from sim_bridge.truth import Truth, nominal_truth, true_board
 

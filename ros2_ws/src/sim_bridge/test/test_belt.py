@@ -9,7 +9,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from pybullet_utils.bullet_client import BulletClient
 
-from belt_description.kinematics import Kinematics
+from belt_common.kinematics import Kinematics
 from belt_description.task_board import load_task_board
 from sim_bridge import belt_kernels
 from sim_bridge.belt import Belt, BeltParameters, BoardSolids, resample_closed, seated_path

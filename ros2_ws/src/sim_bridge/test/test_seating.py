@@ -4,7 +4,7 @@ early does not."""
 
 import pytest
 
-from belt_description.kinematics import Kinematics
+from belt_common.kinematics import Kinematics
 from sim_bridge.evaluation import WRAP_MARGIN
 from sim_bridge.seating import MotionVariant, path_with_variant, run_motion
 from sim_bridge.world import SimWorld

@@ -5,8 +5,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from belt_description.collision import build_collision_model
-from belt_description.kinematics import Kinematics
+from belt_common.collision import build_collision_model
+from belt_common.kinematics import Kinematics
 from belt_description.task_board import load_task_board
 from sim_bridge.truth import Randomisation, nominal_truth, sample_truth, true_board
 from sim_bridge.world import SimWorld

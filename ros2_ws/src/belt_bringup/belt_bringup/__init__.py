@@ -1,0 +1,1 @@
+"""The simulated cell's node graph: parameter files, the launch description and bringup."""

@@ -1,0 +1,92 @@
+"""Conversions between ROS messages and the project's numpy types (no rclpy)."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pinocchio as pin
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Pose, PoseStamped
+from nav_msgs.msg import Path
+from scipy.spatial.transform import Rotation
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from belt_common.joint_path import JointPath
+
+
+def pose_to_matrix(pose: Pose) -> np.ndarray:
+    transform = np.eye(4)
+    q = pose.orientation
+    transform[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
+    transform[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
+    return transform
+
+
+def matrix_to_pose(transform: np.ndarray, pose: Pose | None = None) -> Pose:
+    """The pose of a 4x4 transform; filled into `pose` if given (a 500 Hz loop reuses one)."""
+    pose = Pose() if pose is None else pose
+    pose.position.x, pose.position.y, pose.position.z = map(float, transform[:3, 3])
+    # Pinocchio's conversion: a tenth of scipy's cost, and this runs at 500 Hz.
+    x, y, z, w = pin.Quaternion(np.asarray(transform[:3, :3], dtype=float)).coeffs()
+    pose.orientation.x, pose.orientation.y = float(x), float(y)
+    pose.orientation.z, pose.orientation.w = float(z), float(w)
+    return pose
+
+
+def joint_path_to_message(path: JointPath, joint_names: tuple[str, ...]) -> JointTrajectory:
+    message = JointTrajectory(joint_names=list(joint_names))
+    for t, q in zip(path.times, path.positions):
+        seconds = int(t)
+        message.points.append(JointTrajectoryPoint(
+            positions=q.tolist(),
+            time_from_start=Duration(sec=seconds, nanosec=int(round((t - seconds) * 1e9)))))
+    return message
+
+
+def joint_path_from_message(message: JointTrajectory,
+                            joint_names: tuple[str, ...]) -> JointPath:
+    """Parse a trajectory, reordering its joints to `joint_names`; ValueError if unusable."""
+    if sorted(message.joint_names) != sorted(joint_names):
+        raise ValueError(f'trajectory joints {list(message.joint_names)} are not the '
+                         f'robot joints {list(joint_names)}')
+    if not message.points:
+        raise ValueError('trajectory has no points')
+    order = [list(message.joint_names).index(name) for name in joint_names]
+    positions = []
+    for point in message.points:
+        if len(point.positions) != len(joint_names):
+            raise ValueError(f'trajectory point has {len(point.positions)} positions, '
+                             f'expected {len(joint_names)}')
+        positions.append([point.positions[index] for index in order])
+    times = [point.time_from_start.sec + 1e-9 * point.time_from_start.nanosec
+             for point in message.points]
+    return JointPath(np.array(times), np.array(positions))
+
+
+def time_message(nanoseconds: int) -> Time:
+    return Time(sec=int(nanoseconds // 1_000_000_000), nanosec=int(nanoseconds % 1_000_000_000))
+
+
+def time_to_nanoseconds(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def path_message(base_T_poses: np.ndarray, times: np.ndarray, frame_id: str,
+                 start_ns: int) -> Path:
+    """A time-parametrised gripper path: pose i is stamped start + times[i]."""
+    message = Path()
+    message.header.frame_id = frame_id
+    message.header.stamp = time_message(start_ns)
+    for transform, t in zip(base_T_poses, times):
+        pose = PoseStamped(pose=matrix_to_pose(transform))
+        pose.header.frame_id = frame_id
+        pose.header.stamp = time_message(start_ns + int(round(t * 1e9)))
+        message.poses.append(pose)
+    return message
+
+
+def message_class(type_name: str) -> type:
+    """The Python class of a ROS message type named like 'sensor_msgs/msg/JointState'."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)

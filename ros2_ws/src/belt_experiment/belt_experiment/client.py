@@ -1,0 +1,142 @@
+"""The experiment's ROS side: one client node that drives the graph as a user would.
+
+It calls the nodes' services (sim reset/grasp/evaluate, recorder start/stop, controller
+stop, planner batch, policy paths), sets their parameters through the standard
+`set_parameters` services, publishes the reference the controller follows (latched, on
+`/experiment/reference`) and keeps the sim time from `/clock`. Every wait also watches the
+graph's processes, so a node that dies ends the wait with its name at once.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Callable
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from nav_msgs.msg import Path as PathMessage
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import SetBool, Trigger
+
+from belt_common.messages import time_to_nanoseconds
+from belt_common.qos import LATCHED_QOS, STATE_SUBSCRIBER_QOS
+from belt_common.service_calls import ServiceCallError, call_service, get_parameters, set_parameters
+
+REFERENCE_TOPIC = '/experiment/reference'
+CORRECTION_TOPIC = '/hybrid_controller/correction'
+TOOL_POSE_TOPIC = '/hybrid_controller/tool_pose'
+
+
+class GraphError(ServiceCallError):
+    """A service failed, refused or timed out, or a wait ran out; the message says which."""
+
+
+class ExperimentClient(Node):
+
+    def __init__(self, check_graph: Callable[[], None], service_timeout: float) -> None:
+        super().__init__('experiment')
+        self.check_graph = check_graph
+        self.service_timeout = service_timeout
+        self.sim_time: float | None = None
+        self.reference_publisher = self.create_publisher(PathMessage, REFERENCE_TOPIC,
+                                                         LATCHED_QOS)
+        self.create_subscription(Clock, '/clock', self._on_clock, STATE_SUBSCRIBER_QOS)
+        # The controller publishes its correction only while it follows a reference.
+        self.corrections = 0
+        self.create_subscription(Vector3Stamped, CORRECTION_TOPIC, self._on_correction,
+                                 STATE_SUBSCRIBER_QOS)
+        # The controller publishes the tool pose every cycle: it is up and hears the sim.
+        self.tool_poses = 0
+        self.create_subscription(PoseStamped, TOOL_POSE_TOPIC, self._on_tool_pose,
+                                 STATE_SUBSCRIBER_QOS)
+        self._service_clients: dict[str, object] = {}
+
+    def _on_tool_pose(self, message: PoseStamped) -> None:
+        self.tool_poses += 1
+
+    def _on_correction(self, message: Vector3Stamped) -> None:
+        self.corrections += 1
+
+    def _on_clock(self, message: Clock) -> None:
+        self.sim_time = time_to_nanoseconds(message.clock) * 1e-9
+
+    # --- waiting ---------------------------------------------------------------------------
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        """Spin until `done()`; GraphError after `timeout` wall seconds; NodeExited (from the
+        graph check) as soon as a node dies."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            self.check_graph()
+            if time.monotonic() > deadline:
+                raise GraphError(f'{what}: nothing after {timeout:.0f} s')
+            rclpy.spin_once(self, timeout_sec=0.02)
+
+    def wait_sim_time(self, sim_time: float, timeout: float, what: str) -> None:
+        self.spin_until(lambda: self.sim_time is not None and self.sim_time >= sim_time,
+                        timeout, what)
+
+    def sim_now(self, timeout: float = 30.0) -> float:
+        self.spin_until(lambda: self.sim_time is not None, timeout, 'waiting for /clock')
+        return self.sim_time
+
+    # --- services --------------------------------------------------------------------------
+    def call(self, service_type, name: str, request, timeout: float | None = None):
+        return call_service(self, service_type, name, request,
+                            self.service_timeout if timeout is None else timeout,
+                            self.spin_until, self._service_clients)
+
+    def trigger(self, name: str, timeout: float | None = None, require: bool = True) -> str:
+        """Call a std_srvs/Trigger; its message (GraphError if it answers failure and
+        `require`)."""
+        response = self.call(Trigger, name, Trigger.Request(), timeout)
+        if require and not response.success:
+            raise GraphError(f'{name}: {response.message}')
+        return response.message
+
+    def set_bool(self, name: str, value: bool) -> str:
+        response = self.call(SetBool, name, SetBool.Request(data=value))
+        if not response.success:
+            raise GraphError(f'{name} {value}: {response.message}')
+        return response.message
+
+    def set_parameters(self, node: str, values: dict[str, object]) -> None:
+        results = set_parameters(self, node, values, timeout=self.service_timeout,
+                                 spin_until=self.spin_until, clients=self._service_clients)
+        for (name, value), result in zip(values.items(), results):
+            if not result.successful:
+                raise GraphError(f'{node}: parameter {name} = {value!r} refused: '
+                                 f'{result.reason}')
+
+    def get_parameters(self, node: str, names: list[str]) -> dict[str, object]:
+        return get_parameters(self, node, names, timeout=self.service_timeout,
+                              spin_until=self.spin_until, clients=self._service_clients)
+
+    def trigger_json(self, name: str, timeout: float | None = None,
+                     require: bool = True) -> dict:
+        message = self.trigger(name, timeout, require)
+        try:
+            return json.loads(message)
+        except json.JSONDecodeError as error:
+            raise GraphError(f'{name} answered no JSON: {message!r}') from error
+
+    # --- the reference -------------------------------------------------------------------
+    def publish_reference(self, path: PathMessage) -> float:
+        """Publish the path the controller follows; its duration (s)."""
+        if not path.poses:
+            raise GraphError('empty reference path')
+        self.corrections = 0
+        self.reference_publisher.publish(path)
+        stamps = np.array([time_to_nanoseconds(p.header.stamp) for p in path.poses]) * 1e-9
+        return float(stamps[-1] - stamps[0])
+
+    def wait_following(self, timeout: float) -> None:
+        """Until the controller follows the reference just published (its correction
+        arrives); GraphError naming the controller's log if it does not."""
+        try:
+            self.spin_until(lambda: self.corrections > 0, timeout, 'waiting for the controller')
+        except GraphError:
+            raise GraphError(f'hybrid_controller did not follow the reference within '
+                             f'{timeout:.0f} s (no {CORRECTION_TOPIC}); see its log') from None
