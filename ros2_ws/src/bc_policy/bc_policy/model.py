@@ -1,13 +1,17 @@
 """The behaviour-cloning policy: an MLP with its normalisation, and its checkpoint file.
 
 State: the tool position relative to the target pulley's groove centre, base axes,
-`pulley_p_tool = base_p_tool - base_p_pulley` (m). Action: the tool pose one step ahead in
-the base frame. The network outputs, normalised, the position *displacement* to that pose
-(3) and its orientation in the 6D representation (6, `tool_path.rotation_to_6d`); the
-action's position is `base_p_tool + displacement`. Predicting the displacement rather than
-the absolute position keeps the step's resolution at the scale of a step (millimetres)
-instead of the workspace (decimetres), and makes "stay here" (zero displacement, what
-the end of every demonstration teaches) exactly representable.
+`pulley_p_tool = base_p_tool - base_p_pulley` (m), the paper's state; with `model.state:
+position_and_progress` also the progress, the policy steps taken so far times the step
+length (m, the arc length of a demonstration's path so far): the path's phase, without
+which a swing that comes back through the same positions is not a function of the state.
+Action: the tool pose one step ahead in the base frame. The network outputs, normalised,
+the position *displacement* to that pose (3) and its orientation in the 6D representation
+(6, `tool_path.rotation_to_6d`); the action's position is `base_p_tool + displacement`.
+Predicting the displacement rather than the absolute position keeps the step's resolution
+at the scale of a step (millimetres) instead of the workspace (decimetres), and makes "stay
+here" (zero displacement, what the end of every demonstration teaches) exactly
+representable.
 
 Checkpoints are safetensors files (weights only: no pickled code runs on load) holding
 the network's float32 tensors, the normalisation statistics as float64 tensors, and in
@@ -30,12 +34,12 @@ from safetensors import SafetensorError, safe_open
 from safetensors.torch import save_file
 from torch import nn
 
-from bc_policy.policy_config import PolicyConfig, policy_config_from_dict
+from bc_policy.policy_config import ModelSettings, PolicyConfig, policy_config_from_dict
 from belt_description.config import ConfigError
 
 CHECKPOINT_FORMAT = 'bc_policy.policy'
-CHECKPOINT_VERSION = '1'
-STATE_SIZE = 3
+CHECKPOINT_VERSION = '2'  # 2: the state may hold the progress (model.state)
+POSITION = slice(0, 3)  # the state's position part; a fourth entry is the progress
 OUTPUT_SIZE = 9  # displacement (3) + 6D orientation (6)
 # Standard deviations below these are treated as these (a constant output, e.g. a fixed
 # orientation, must not blow its normalisation up).
@@ -47,12 +51,22 @@ class CheckpointError(ValueError):
     """A policy checkpoint cannot be used; the message names the file and the problem."""
 
 
+def policy_state(model: ModelSettings, pulley_p_tool: np.ndarray, progress: np.ndarray
+                 ) -> np.ndarray:
+    """The network's state (B, S) of tool positions (B, 3) relative to the pulley and the
+    arc lengths (B,) travelled so far, as `model.state` says."""
+    pulley_p_tool = np.asarray(pulley_p_tool, dtype=float).reshape(-1, 3)
+    if model.state == 'position':
+        return pulley_p_tool
+    return np.column_stack([pulley_p_tool, np.asarray(progress, dtype=float).ravel()])
+
+
 class PolicyNetwork(nn.Module):
 
-    def __init__(self, hidden_layers: tuple[int, ...]) -> None:
+    def __init__(self, hidden_layers: tuple[int, ...], state_size: int) -> None:
         super().__init__()
         layers: list[nn.Module] = []
-        width = STATE_SIZE
+        width = state_size
         for hidden in hidden_layers:
             layers += [nn.Linear(width, hidden), nn.SiLU()]
             width = hidden
@@ -65,33 +79,41 @@ class PolicyNetwork(nn.Module):
 
 @dataclass(frozen=True)
 class Normalisation:
-    state_mean: np.ndarray   # (3,)
-    state_std: np.ndarray    # (3,)
+    state_mean: np.ndarray   # (S,)
+    state_std: np.ndarray    # (S,)
     output_mean: np.ndarray  # (9,)
     output_std: np.ndarray   # (9,)
-    state_low: np.ndarray    # (3,) smallest training state per axis (m)
-    state_high: np.ndarray   # (3,) largest
+    state_low: np.ndarray    # (S,) smallest training state per entry (m)
+    state_high: np.ndarray   # (S,) largest
+    end_progress: np.ndarray  # (1,) progress (m) at which the shortest demonstration ends
 
     FIELDS = ('state_mean', 'state_std', 'output_mean', 'output_std', 'state_low',
-              'state_high')
-    SIZES = {'state_mean': 3, 'state_std': 3, 'output_mean': 9, 'output_std': 9,
-             'state_low': 3, 'state_high': 3}
+              'state_high', 'end_progress')
 
     @staticmethod
-    def fit(states: np.ndarray, outputs: np.ndarray, state_noise: float) -> 'Normalisation':
+    def sizes(state_size: int) -> dict[str, int]:
+        return {'state_mean': state_size, 'state_std': state_size, 'output_mean': OUTPUT_SIZE,
+                'output_std': OUTPUT_SIZE, 'state_low': state_size, 'state_high': state_size,
+                'end_progress': 1}
+
+    @staticmethod
+    def fit(states: np.ndarray, outputs: np.ndarray, state_noise: np.ndarray,
+            end_progress: float) -> 'Normalisation':
         """Statistics of the training states and outputs; the noise added to states in
-        training widens the state and displacement spreads accordingly."""
+        training (per state entry) widens the state and displacement spreads accordingly."""
         state_std = np.sqrt(states.std(axis=0) ** 2 + state_noise ** 2)
         output_std = outputs.std(axis=0)
-        output_std[:3] = np.sqrt(output_std[:3] ** 2 + state_noise ** 2)
+        output_std[:3] = np.sqrt(output_std[:3] ** 2 + state_noise[POSITION] ** 2)
         return Normalisation(states.mean(axis=0), np.maximum(state_std, STATE_STD_FLOOR),
                              outputs.mean(axis=0), np.maximum(output_std, STD_FLOOR),
-                             states.min(axis=0), states.max(axis=0))
+                             states.min(axis=0), states.max(axis=0),
+                             np.array([end_progress]))
 
-    def distance_outside(self, states: np.ndarray) -> np.ndarray:
-        """How far (m) each state lies outside the box of the training states (0 inside)."""
-        below = np.maximum(self.state_low - states, 0.0)
-        above = np.maximum(states - self.state_high, 0.0)
+    def distance_outside(self, pulley_p_tool: np.ndarray) -> np.ndarray:
+        """How far (m) each tool position lies outside the box of the training states'
+        positions (0 inside)."""
+        below = np.maximum(self.state_low[POSITION] - pulley_p_tool, 0.0)
+        above = np.maximum(pulley_p_tool - self.state_high[POSITION], 0.0)
         return np.linalg.norm(below + above, axis=-1)
 
 
@@ -110,15 +132,23 @@ class Policy:
         self._output_mean = torch.tensor(n.output_mean, dtype=torch.float32)
         self._output_std = torch.tensor(n.output_std, dtype=torch.float32)
 
-    def normalise_state(self, pulley_p_tool: torch.Tensor) -> torch.Tensor:
-        return (pulley_p_tool - self._state_mean) / self._state_std
+    @property
+    def uses_progress(self) -> bool:
+        return self.config.model.state == 'position_and_progress'
+
+    def state(self, pulley_p_tool: np.ndarray, progress: np.ndarray) -> np.ndarray:
+        return policy_state(self.config.model, pulley_p_tool, progress)
+
+    def normalise_state(self, state: torch.Tensor) -> torch.Tensor:
+        return (state - self._state_mean) / self._state_std
 
     def normalise_output(self, output: torch.Tensor) -> torch.Tensor:
         return (output - self._output_mean) / self._output_std
 
-    def predict(self, pulley_p_tool: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(displacement (B, 3) m, 6D orientation (B, 6)) for states (B, 3)."""
-        states = torch.as_tensor(np.asarray(pulley_p_tool, dtype=np.float32).reshape(-1, 3))
+    def predict(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(displacement (B, 3) m, 6D orientation (B, 6)) for states (B, S) (`state`)."""
+        size = self.config.model.state_size
+        states = torch.as_tensor(np.asarray(state, dtype=np.float32).reshape(-1, size))
         with torch.inference_mode():
             output = self.network(self.normalise_state(states)) * self._output_std \
                 + self._output_mean
@@ -171,11 +201,11 @@ class Policy:
         except ConfigError as error:
             raise CheckpointError(f'{path}: stored configuration is invalid: '
                                   f'{error.key}: {error.problem}') from None
-        network = PolicyNetwork(config.model.hidden_layers)
+        network = PolicyNetwork(config.model.hidden_layers, config.model.state_size)
         expected = {f'network.{name}': tuple(tensor.shape)
                     for name, tensor in network.state_dict().items()}
-        expected.update({f'normalisation.{field}': (size,)
-                         for field, size in Normalisation.SIZES.items()})
+        expected.update({f'normalisation.{field}': (size,) for field, size in
+                         Normalisation.sizes(config.model.state_size).items()})
         missing = sorted(set(expected) - set(tensors))
         unexpected = sorted(set(tensors) - set(expected))
         if missing or unexpected:

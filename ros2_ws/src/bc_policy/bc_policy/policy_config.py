@@ -30,9 +30,20 @@ class VirtualSettings:
     fit: FitSettings
 
 
+# What the policy sees. `position`: the paper's state, the tool position relative to the
+# target pulley. `position_and_progress`: that and the progress, the steps taken along the
+# path so far times the step length: the path's phase (docs/BC_POLICY.md, "State").
+STATES = ('position', 'position_and_progress')
+
+
 @dataclass(frozen=True)
 class ModelSettings:
     hidden_layers: tuple[int, ...]
+    state: str = 'position_and_progress'
+
+    @property
+    def state_size(self) -> int:
+        return 3 if self.state == 'position' else 4
 
 
 @dataclass(frozen=True)
@@ -43,6 +54,7 @@ class TrainingSettings:
     batch_size: int
     learning_rate: float
     state_noise: float
+    progress_noise: float
     evaluate_every: int
     patience: int
     threads: int
@@ -52,6 +64,7 @@ class TrainingSettings:
 class RolloutSettings:
     max_steps: int
     stop_step_fraction: float
+    stop_progress_fraction: float
     smoothing_window: int
     max_tool_speed: float
     sample_period: float
@@ -118,7 +131,7 @@ def read_policy_config(reader: ConfigReader) -> PolicyConfig:
                        for w in layers)):
         raise section.error('hidden_layers', f'must be a non-empty list of layer widths '
                             f'(integers 1-4096), got {layers!r}')
-    model = ModelSettings(tuple(layers))
+    model = ModelSettings(tuple(layers), section.string('state', choices=STATES))
     section.finish()
 
     section = reader.section('training')
@@ -129,6 +142,7 @@ def read_policy_config(reader: ConfigReader) -> PolicyConfig:
         batch_size=section.integer('batch_size', minimum=1, maximum=1_000_000),
         learning_rate=section.number('learning_rate', positive=True, maximum=1.0),
         state_noise=section.number('state_noise', minimum=0.0, maximum=0.05),
+        progress_noise=section.number('progress_noise', minimum=0.0, maximum=0.5),
         evaluate_every=section.integer('evaluate_every', minimum=1, maximum=10_000),
         patience=section.integer('patience', minimum=1, maximum=10_000),
         threads=section.integer('threads', minimum=1, maximum=64))
@@ -138,6 +152,8 @@ def read_policy_config(reader: ConfigReader) -> PolicyConfig:
     rollout = RolloutSettings(
         max_steps=section.integer('max_steps', minimum=2, maximum=100_000),
         stop_step_fraction=section.number('stop_step_fraction', positive=True, maximum=1.0),
+        stop_progress_fraction=section.number('stop_progress_fraction', minimum=0.0,
+                                              maximum=1.0),
         smoothing_window=section.integer('smoothing_window', minimum=1, maximum=101),
         max_tool_speed=section.number('max_tool_speed', positive=True, maximum=1.0),
         sample_period=section.number('sample_period', positive=True, maximum=1.0),

@@ -1,11 +1,16 @@
 """From a trained policy to a reference path the controller can follow (no rclpy).
 
 1. Rollout: from the start pose, the policy is stepped on its own predictions,
-   `base_p_{k+1} = base_p_k + displacement(base_p_k - base_p_pulley)`, with the orientation
-   it predicts for the pose ahead. A rollout stops when a predicted step is shorter than
-   `stop_step_fraction * step_length` (the policy has arrived where every demonstration
-   ends: their final poses are taught as fixed points), after taking that last short
-   step; one still moving after `max_steps` is not converged and is refused.
+   `base_p_{k+1} = base_p_k + displacement(base_p_k - base_p_pulley, s_k)`, with the
+   orientation it predicts for the pose ahead; `s_k = k * step_length`, the progress,
+   counts the steps taken (seen only by a policy whose state holds it): the path's phase,
+   which moves on also where a swing turns back and its step is short. A rollout stops
+   when a predicted step is shorter than `stop_step_fraction * step_length` (the policy
+   has arrived where every demonstration ends: their final poses are taught as fixed
+   points), after taking that last short step; a policy that sees its progress stops so
+   only once the progress has reached `stop_progress_fraction` of the shortest
+   demonstration's end (a swing turning back takes a short step too). One still moving
+   after `max_steps` is not converged and is refused.
 2. Smoothing: a Savitzky-Golay filter (cubic, `smoothing_window` steps) over positions and
    6D orientations, both ends kept exactly where the rollout put them.
 3. Timing: the smoothed path is sampled every `sample_period` s along a minimum-jerk
@@ -62,19 +67,26 @@ def rollout_batch(policy: Policy, base_p_start: np.ndarray, base_R_start: Rotati
     settings = policy.config.rollout
     max_steps = settings.max_steps if max_steps is None else max_steps
     stop_length = settings.stop_step_fraction * policy.config.data.step_length
+    stop_progress = (settings.stop_progress_fraction * float(policy.normalisation.end_progress[0])
+                     if policy.uses_progress else 0.0)
     position = np.array(base_p_start, dtype=float).reshape(-1, 3)
     count = len(position)
     positions = [position.copy()]
     orientations = [rotation_to_6d(base_R_start).reshape(count, 6)]
     active = np.ones(count, dtype=bool)
     steps = np.zeros(count, dtype=int)
-    for _ in range(max_steps):
-        displacement, rotation_6d = policy.predict(position - base_p_pulley)
-        position = position + np.where(active[:, None], displacement, 0.0)
+    for step in range(max_steps):
+        progress = np.full(count, step * policy.config.data.step_length)
+        displacement, rotation_6d = policy.predict(policy.state(position - base_p_pulley,
+                                                                progress))
+        displacement = np.where(active[:, None], displacement, 0.0)
+        position = position + displacement
         positions.append(position.copy())
         orientations.append(np.where(active[:, None], rotation_6d, orientations[-1]))
         steps += active
-        active &= np.linalg.norm(displacement, axis=1) >= stop_length
+        arrived = (np.linalg.norm(displacement, axis=1) < stop_length) & (
+            progress >= stop_progress)
+        active &= ~arrived
         if not active.any():
             break
     positions, orientations = np.stack(positions, axis=1), np.stack(orientations, axis=1)

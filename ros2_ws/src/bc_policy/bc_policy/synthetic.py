@@ -90,3 +90,30 @@ def offline_paths(task: SyntheticTask, count: int, seed: int) -> list[ToolPath]:
     """`count` offline paths from random starts (random stream (seed, i) for path i)."""
     return [offline_path(task, random_start(task, np.random.default_rng([seed, i])))
             for i in range(count)]
+
+
+def swing_demonstrations(task: SyntheticTask, count: int, seed: int, amplitude: float = 0.03,
+                         spread: float = 0.002, size_spread: float = 0.05
+                         ) -> list[Demonstration]:
+    """`count` demonstrations of a swing that comes back: from a start near the task's, the
+    tool swings `amplitude` out along base +y and back through the same positions to the
+    start, then goes on to the task's goal (as the seating motion swings a strand off the
+    flange and comes back to hook it). On the way out and on the way back the same
+    position needs opposite next steps: the paper's state cannot tell them apart.
+    Demonstration i uses the random stream (seed, i) for its start (uniform within
+    `spread` per axis) and its swing's size (within `size_spread`, relative)."""
+    times = np.linspace(0.0, task.duration, task.samples)
+    u = times / task.duration
+    swing_end = 0.6  # of the duration: out and back, then to the goal
+    result = []
+    for i in range(count):
+        rng = np.random.default_rng([seed, i])
+        start = task.base_p_start + rng.uniform(-1.0, 1.0, 3) * spread
+        reach = amplitude * rng.uniform(1.0 - size_spread, 1.0 + size_spread)
+        out = reach * np.sin(np.pi * minimum_jerk(np.minimum(u / swing_end, 1.0)))
+        towards_goal = minimum_jerk(np.clip((u - swing_end) / (1.0 - swing_end), 0.0, 1.0))
+        positions = (start + out[:, None] * np.array([0.0, 1.0, 0.0])
+                     + towards_goal[:, None] * (task.base_p_goal - start))
+        path = ToolPath(times, positions, np.tile(task.base_q_tool, (len(times), 1)))
+        result.append(Demonstration(f'swing_{seed}_{i:03d}', path))
+    return result

@@ -3,13 +3,15 @@ rollout, and the evaluation of a policy against demonstrations. No rclpy.
 
 Samples. Every demonstration is trimmed of its still ends and resampled every
 `step_length` metres of arc length (`ToolPath.by_arc_length`); sample k pairs the state
-`base_p_k - base_p_pulley` with the action "pose k + 1" (its displacement and 6D
-orientation); the final pose is also its own action, `end_repeats` times, so arriving
-means stopping.
+`base_p_k - base_p_pulley` (with `model.state: position_and_progress`, and the progress
+`k * step_length`, the path's phase in policy steps) with the action "pose k + 1" (its
+displacement and 6D orientation); the final pose is also its own action, `end_repeats`
+times, so arriving means stopping.
 
 Training. Adam on the MSE of the normalised outputs, mini-batches in a seeded order,
-cosine learning-rate decay. Each batch's states get Gaussian noise (`state_noise`) while
-their targets stay the demonstration's next pose, so the policy learns to steer back onto
+cosine learning-rate decay. Each batch's states get Gaussian noise (`state_noise` on the
+position, `progress_noise` on the progress) while their targets stay the demonstration's
+next pose, so the policy learns to steer back onto
 the demonstrated paths from states near them (rollouts otherwise drift off the data).
 Every `evaluate_every` epochs the policy is rolled out from the start of each validation
 demonstration and compared with it (RMSE after arc-length resampling, mm); the network
@@ -30,7 +32,7 @@ from tqdm import tqdm
 
 from bc_policy import metrics
 from bc_policy.demonstrations import Demonstration, trim_still_ends
-from bc_policy.model import Normalisation, Policy, PolicyNetwork
+from bc_policy.model import Normalisation, Policy, PolicyNetwork, policy_state
 from bc_policy.policy_config import DataSettings, PolicyConfig
 from bc_policy.rollout import rollout_batch
 from bc_policy.tool_path import ToolPath, rotation_from_6d, rotation_to_6d
@@ -39,11 +41,13 @@ from bc_policy.virtual import VirtualDemonstration, virtual_demonstrations
 
 @dataclass(frozen=True)
 class Samples:
-    states: np.ndarray          # (M, 3) pulley_p_tool
+    pulley_p_tool: np.ndarray   # (M, 3) the state's position relative to the pulley
+    progress: np.ndarray        # (M,) the phase: steps from the path's start * step_length (m)
     base_p_tool: np.ndarray     # (M, 3) the state's absolute position
     base_p_next: np.ndarray     # (M, 3) the action's position
     next_6d: np.ndarray         # (M, 6) the action's orientation
     demonstration: np.ndarray   # (M,) index of the demonstration each sample comes from
+    end_progress: float         # progress at which the shortest demonstration ends (m)
 
 
 def stepped_path(demonstration: Demonstration, settings: DataSettings) -> ToolPath:
@@ -54,17 +58,23 @@ def stepped_path(demonstration: Demonstration, settings: DataSettings) -> ToolPa
 
 def build_samples(demonstrations: list[Demonstration], base_p_pulley: np.ndarray,
                   settings: DataSettings) -> Samples:
-    parts = []
+    parts, ends = [], []
     for index, demonstration in enumerate(demonstrations):
         path = stepped_path(demonstration, settings)
+        ends.append((len(path) - 1) * settings.step_length)
         p, r6 = path.base_p_tool, rotation_to_6d(path.rotations)
-        current = np.concatenate([p[:-1], np.repeat(p[-1:], settings.end_repeats, axis=0)])
-        following = np.concatenate([p[1:], np.repeat(p[-1:], settings.end_repeats, axis=0)])
-        following_6d = np.concatenate([r6[1:], np.repeat(r6[-1:], settings.end_repeats,
-                                                         axis=0)])
-        parts.append((current, following, following_6d, np.full(len(current), index)))
-    current, following, following_6d, owner = (np.concatenate(column) for column in zip(*parts))
-    return Samples(current - base_p_pulley, current, following, following_6d, owner)
+        repeats = settings.end_repeats
+        current = np.concatenate([p[:-1], np.repeat(p[-1:], repeats, axis=0)])
+        # The phase counts steps, as the rollout does, also while it stands at the end.
+        progress = np.arange(len(current)) * settings.step_length
+        following = np.concatenate([p[1:], np.repeat(p[-1:], repeats, axis=0)])
+        following_6d = np.concatenate([r6[1:], np.repeat(r6[-1:], repeats, axis=0)])
+        parts.append((current, progress, following, following_6d,
+                      np.full(len(current), index)))
+    current, progress, following, following_6d, owner = (np.concatenate(column)
+                                                         for column in zip(*parts))
+    return Samples(current - base_p_pulley, progress, current, following, following_6d, owner,
+                   min(ends))
 
 
 @dataclass(frozen=True)
@@ -169,11 +179,15 @@ def train(train_demonstrations: list[Demonstration],
     samples = build_samples(train_demonstrations, base_p_pulley, config.data)
     outputs = np.concatenate([samples.base_p_next - samples.base_p_tool, samples.next_6d],
                              axis=1)
-    normalisation = Normalisation.fit(samples.states, outputs, settings.state_noise)
-    network = PolicyNetwork(config.model.hidden_layers)
+    state_size = config.model.state_size
+    noise_scale = np.array([settings.state_noise] * 3 + [settings.progress_noise])[:state_size]
+    states_array = policy_state(config.model, samples.pulley_p_tool, samples.progress)
+    normalisation = Normalisation.fit(states_array, outputs, noise_scale, samples.end_progress)
+    network = PolicyNetwork(config.model.hidden_layers, state_size)
     policy = Policy(config, network, normalisation)
 
-    states = torch.tensor(samples.states, dtype=torch.float32)
+    states = torch.tensor(states_array, dtype=torch.float32)
+    noise_std = torch.tensor(noise_scale, dtype=torch.float32)
     next_positions = torch.tensor(samples.base_p_next - base_p_pulley, dtype=torch.float32)
     next_6d = torch.tensor(samples.next_6d, dtype=torch.float32)
     optimiser = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
@@ -190,9 +204,9 @@ def train(train_demonstrations: list[Demonstration],
         total, batches = 0.0, 0
         for first in range(0, len(order), settings.batch_size):
             batch = order[first:first + settings.batch_size]
-            noise = torch.randn(len(batch), 3, generator=generator) * settings.state_noise
+            noise = torch.randn(len(batch), state_size, generator=generator) * noise_std
             state = states[batch] + noise
-            target = policy.normalise_output(torch.cat([next_positions[batch] - state,
+            target = policy.normalise_output(torch.cat([next_positions[batch] - state[:, :3],
                                                         next_6d[batch]], dim=1))
             loss = torch.nn.functional.mse_loss(network(policy.normalise_state(state)), target)
             optimiser.zero_grad()

@@ -12,7 +12,9 @@ virtual:
   relative_tolerance: 0.05  # lowest degree within 5 % ...
   absolute_tolerance: 1.0e-6  # ... plus 1 um of the best held-out RMSE
 model:
-  hidden_layers: [128, 128, 128]   # SiLU MLP: state (3) -> displacement (3) + 6D orientation (6)
+  hidden_layers: [128, 128, 128]   # SiLU MLP: state (3 or 4) -> displacement (3) + 6D orientation (6)
+  state: position_and_progress     # the tool relative to the pulley and the steps taken so far
+                                   # times step_length; `position`: the paper's state alone
 training:
   seed: 0
   validation_fraction: 0.2  # of the human demonstrations, held out whole (at least one)
@@ -20,12 +22,16 @@ training:
   batch_size: 512
   learning_rate: 0.003      # Adam, cosine decay to 1 % over max_epochs
   state_noise: 0.0005       # std of the noise added to training states; labels still point at the demo
+  progress_noise: 0.0005    # m, std of the noise added to the progress of training states (a
+                            # quarter step: the phase of a rollout is exact, a step apart)
   evaluate_every: 5         # epochs between validation rollouts
   patience: 10              # validation rollouts without improvement before stopping
   threads: 1                # torch CPU threads (the machines are shared)
 rollout:
   max_steps: 400            # step bound: a rollout that has not stopped by then is refused
   stop_step_fraction: 0.3   # stop when a predicted step is shorter than this * step_length
+  stop_progress_fraction: 0.9  # ... and (a policy that sees its progress) the progress has
+                            # reached this fraction of the shortest demonstration's end
   smoothing_window: 9       # Savitzky-Golay window (steps) over positions and orientations
   max_tool_speed: 0.05      # m/s, peak of the minimum-jerk timing
   sample_period: 0.1        # s between poses of the published path

@@ -70,7 +70,8 @@ def test_checkpoint_round_trip_gives_identical_outputs(setting, trained, tmp_pat
     path = tmp_path / 'policy.safetensors'
     policy.save(path)
     loaded = Policy.load(path)
-    states = np.random.default_rng(0).uniform(-0.1, 0.15, (50, 3))
+    states = np.random.default_rng(0).uniform(-0.1, 0.15,
+                                              (50, policy.config.model.state_size))
     for a, b in zip(policy.predict(states), loaded.predict(states)):
         np.testing.assert_array_equal(a, b)
     assert loaded.config == policy.config
@@ -126,7 +127,7 @@ def test_missing_truncated_and_mismatched_checkpoints_are_refused(trained, tmp_p
     reshaped = rewrite(good, tmp_path / 'reshaped.safetensors',
                        reshape='network.layers.0.weight')
     with pytest.raises(CheckpointError, match=r'tensor network.layers.0.weight has shape '
-                                              r'\[7, 3\].*needs \[64, 3\]'):
+                                              r'\[7, 3\].*needs \[64, 4\]'):
         Policy.load(reshaped)
     dropped = rewrite(good, tmp_path / 'dropped.safetensors', drop='normalisation.state_std')
     with pytest.raises(CheckpointError, match=r"missing \['normalisation.state_std'\]"):
@@ -134,8 +135,11 @@ def test_missing_truncated_and_mismatched_checkpoints_are_refused(trained, tmp_p
     other_format = rewrite(good, tmp_path / 'format.safetensors', {'format': 'lerobot'})
     with pytest.raises(CheckpointError, match="format is 'lerobot'"):
         Policy.load(other_format)
-    newer = rewrite(good, tmp_path / 'newer.safetensors', {'version': '2'})
-    with pytest.raises(CheckpointError, match="version '2'"):
+    older = rewrite(good, tmp_path / 'older.safetensors', {'version': '1'})
+    with pytest.raises(CheckpointError, match="version '1', this bc_policy reads version 2"):
+        Policy.load(older)
+    newer = rewrite(good, tmp_path / 'newer.safetensors', {'version': '3'})
+    with pytest.raises(CheckpointError, match="version '3'"):
         Policy.load(newer)
     config['model']['hidden_layers'] = [64, 64, 64]
     config['rollout']['max_steps'] = -1
@@ -234,7 +238,7 @@ def test_samples_teach_one_step_ahead_and_stopping(setting):
     np.testing.assert_allclose(moving[:-1], data.step_length, rtol=1e-2)
     assert 0.0 < moving[-1] <= data.step_length
     np.testing.assert_array_equal(steps[-data.end_repeats:], 0.0)
-    np.testing.assert_allclose(samples.states, samples.base_p_tool - setting['pulley'])
+    np.testing.assert_allclose(samples.pulley_p_tool, samples.base_p_tool - setting['pulley'])
 
 
 def test_validation_split_is_by_demonstration_and_virtual_data_never_sees_it(setting):
@@ -265,3 +269,22 @@ def test_validation_split_is_by_demonstration_and_virtual_data_never_sees_it(set
     assert split_by_demonstration(10, 0.2, seed=0) == (train_indices, validation_indices)
     with pytest.raises(ValueError, match='at least 2'):
         split_by_demonstration(1, 0.2, seed=0)
+
+
+def test_only_the_progress_state_reproduces_a_swing_that_comes_back(setting):
+    """Out along +y and back through the same positions, then on to the goal: the paper's
+    state (position alone) sees one state with opposite next steps and cannot follow; with
+    the arc length travelled so far in the state the policy reproduces it."""
+    swings = synthetic.swing_demonstrations(setting['task'], 16, seed=5, spread=0.001)
+    errors = {}
+    for state in ('position', 'position_and_progress'):
+        # A batch of 64 of the ~700 samples: about 1600 updates in the 150 epochs.
+        config = setting['config'].replace('model', state=state).replace('training',
+                                                                          batch_size=64)
+        policy, _ = train(swings[:12], swings[12:13], setting['pulley'], config,
+                          progress=False)
+        rows = evaluate(policy, swings[13:], setting['pulley'])
+        errors[state] = max(row['rmse_mm'] for row in rows)
+    print(f'swing RMSE on unseen demonstrations (mm): {errors}')
+    assert errors['position_and_progress'] < 2.0
+    assert errors['position'] > 5.0
