@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hybrid_controller.hybrid_controller import LoopStatistics, _quantile
+from hybrid_controller.loop_statistics import LoopStatistics, _quantile
 
 
 def test_figures_cover_only_the_last_window_of_cycles():
