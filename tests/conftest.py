@@ -13,14 +13,19 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 import rclpy  # noqa: E402  (after the environment is set)
 
 
-@pytest.fixture
-def ros_node():
-    """An rclpy node in the test process, for looking at the graph from outside."""
+def observer_node(name: str):
+    """A fixture's body: an rclpy node of the test process, in a context of its own, for
+    looking at the graph from outside and calling it."""
     rclpy.init()
-    node = rclpy.create_node('graph_test_observer')
+    node = rclpy.create_node(name)
     yield node
     node.destroy_node()
     rclpy.try_shutdown()
+
+
+@pytest.fixture
+def ros_node():
+    yield from observer_node('graph_test_observer')
 
 
 def wait_until(predicate, timeout: float, node=None, period: float = 0.05) -> bool:

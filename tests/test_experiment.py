@@ -1,6 +1,7 @@
 """The end-to-end experiment: its config, and the quick mode run through the real graph,
 with a node killed mid-run and the run resumed."""
 
+import html
 import json
 import os
 import re
@@ -17,9 +18,9 @@ from mcap.reader import make_reader
 from belt_common.process_graph import executable_path
 from belt_description.config import ConfigError
 from belt_experiment.config import default_config_path, load_experiment_config
-from belt_experiment.report import read_episode_bag
+from belt_experiment.results import CONDITIONS, read_episode_bag
 
-TABLE_ROWS = {'demonstration', 'offline', 'human', 'bc_human', 'bc_virtual'}
+TABLE_ROWS = {'demonstration', *CONDITIONS}
 
 
 def _write_config(tmp_path, edit) -> Path:
@@ -40,6 +41,38 @@ def _write_config(tmp_path, edit) -> Path:
 def test_bad_experiment_configs_are_refused_naming_the_key(tmp_path, edit, problem):
     with pytest.raises(ConfigError, match=re.escape(problem)):
         load_experiment_config(_write_config(tmp_path, edit))
+
+
+PAGE_CHECK = """<script>window.addEventListener('load', () => {
+  const images = [...document.images];
+  const tables = [...document.querySelectorAll('table')];
+  document.title = JSON.stringify({
+    overflow_px: document.documentElement.scrollWidth - window.innerWidth,
+    tables: tables.length,
+    wide_tables: tables.filter(t => t.scrollWidth > t.parentElement.clientWidth).length,
+    images: images.length,
+    broken_images: images.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.src),
+    first_text: document.body.innerText.trim().slice(0, 60)});
+});</script>"""
+
+
+def rendered(report: Path) -> dict:
+    """What headless Chromium (Debian's package) makes of the page at 1280 x 900: how far it
+    overflows the window, its tables and pictures."""
+    probe = report.with_name('report_probe.html')
+    probe.write_text(report.read_text().replace('</body>', PAGE_CHECK + '</body>'))
+    try:
+        done = subprocess.run(
+            ['chromium', '--headless', '--no-sandbox', '--disable-gpu', '--no-first-run',
+             '--disable-background-networking', '--disable-component-update', '--disable-sync',
+             f'--user-data-dir={report.parent / "chromium_profile"}', '--window-size=1280,900',
+             '--virtual-time-budget=10000', '--dump-dom', probe.as_uri()],
+            capture_output=True, text=True, timeout=120)
+    finally:
+        probe.unlink()
+    title = re.search(r'<title>(.*?)</title>', done.stdout, re.S)
+    assert done.returncode == 0 and title, done.stderr[-2000:]
+    return json.loads(html.unescape(title[1]))
 
 
 def _mcap_counts(bag: Path) -> dict[str, int]:
@@ -97,12 +130,22 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
     run = json.loads((output_dir / 'run.json').read_text())
     assert all(run['stages'][stage]['status'] == 'done' for stage in
                ('identify', 'offline_paths', 'demonstrations', 'train', 'evaluate', 'report'))
-    for artefact in ('report.html', 'paths_3d.png', 'tension.png', 'dataset/index.json',
-                     'policies/bc_human.safetensors', 'policies/bc_virtual.safetensors',
+    for artefact in ('report.html', 'success_rates.png', 'paths_3d.png', 'paths_top.png',
+                     'tension.png', 'dataset/index.json', 'policies/bc_human.safetensors',
+                     'policies/bc_virtual.safetensors',
+                     'policies/bc_virtual_position.safetensors',
                      'identify/planner_parameters.yaml'):
         assert (output_dir / artefact).stat().st_size > 0, artefact
     sizes = summary['sizes']
-    assert len(summary['episodes']) == sizes['demonstrations'] + 4 * sizes['held_out']
+    assert len(summary['episodes']) == sizes['demonstrations'] + 5 * sizes['held_out']
+    assert summary['seeds']['held_out'] == [1001]
+    # Each policy says what it learnt from: demonstrations of this run, none held out.
+    for policy in summary['policies'].values():
+        assert policy['trained_on'] and set(policy['trained_on']) <= set(
+            run['stages']['demonstrations']['artefacts']['episodes'])
+    for row in summary['table']:
+        low, high = row['success_rate_ci95']
+        assert 0.0 <= low <= row['success_rate'] <= high <= 1.0, row
     for name, episode in summary['episodes'].items():
         # Every episode bag reads back with the mcap library (not the recorder's reader):
         # 500 Hz state and a tension trace over the whole episode.
@@ -119,3 +162,8 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
             assert 0.0 <= tension.max() < metrics['metrics']['tension_limit_n'], name
     episodes_per_row = np.array([row['episodes'] for row in summary['table']])
     assert np.all(episodes_per_row >= 1)
+    page = rendered(output_dir / 'report.html')
+    assert page['overflow_px'] <= 0, page  # nothing wider than the window
+    assert page['tables'] >= 6 and page['wide_tables'] == 0, page
+    assert page['images'] == 4 and page['broken_images'] == [], page
+    assert page['first_text'].startswith('Belt assembly by imitation learning'), page

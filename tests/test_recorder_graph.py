@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from conftest import wait_until
+from conftest import observer_node, wait_until
 from geometry_msgs.msg import PoseStamped
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -75,11 +75,7 @@ def bag_messages(bag):
 @pytest.fixture(scope='module')
 def client():
     """The test's own node (one rclpy context for the module)."""
-    rclpy.init()
-    node = rclpy.create_node('recorder_test_client')
-    yield node
-    node.destroy_node()
-    rclpy.try_shutdown()
+    yield from observer_node('recorder_test_client')
 
 
 @pytest.fixture(scope='module')

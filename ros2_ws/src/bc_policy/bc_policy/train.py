@@ -25,6 +25,7 @@ import numpy as np
 
 from bc_policy.demonstrations import load_dataset, read_offline_paths
 from bc_policy.policy_config import PolicyConfig, load_policy_config
+from bc_policy.tool_path import ToolPath
 from bc_policy.training import evaluate, train, training_set
 from belt_description.config import ConfigError
 from belt_description.task_board import load_task_board
@@ -40,6 +41,8 @@ class TrainingOutcome:
     """What `train_policy` made: the checkpoint and how well it fits."""
     checkpoint: Path
     human: int                        # human demonstrations read
+    trained_on: list[str]             # their names (the training part)
+    validated_on: list[str]           # the held-out part's
     virtual: int                      # virtual demonstrations made
     best_validation_rmse_mm: float
     best_epoch: int
@@ -49,17 +52,17 @@ class TrainingOutcome:
     report: dict                      # the JSON report: summary, history, validation
 
 
-def train_policy(datasets: list[Path], offline_bags: list[Path], output: Path,
+def train_policy(datasets: list[Path], offline: list[ToolPath], output: Path,
                  config: PolicyConfig | None = None, progress: bool = False,
                  log: Callable[[str], None] = lambda text: None) -> TrainingOutcome:
     """Train a policy on the datasets' human demonstrations and virtual ones made from the
-    offline paths (config.virtual.count of them), save it to `output` and return how it did.
+    offline paths `offline` (config.virtual.count of them), save it to `output` and return
+    how it did.
 
     Raises ConfigError, ValueError or OSError saying why it could not.
     """
     config = config or load_policy_config()
     human = [d for directory in datasets for d in load_dataset(directory)]
-    offline = [p for bag in offline_bags for p in read_offline_paths(bag)]
     data = training_set(human, offline, config)
     pulley = target_pulley_position()
     degrees = [v.fit.degree for v in data.virtual]
@@ -78,6 +81,8 @@ def train_policy(datasets: list[Path], offline_bags: list[Path], output: Path,
     validation = evaluate(policy, data.validation, pulley)
     return TrainingOutcome(
         checkpoint=output, human=len(human), virtual=len(data.virtual),
+        trained_on=[d.name for d in data.train[:len(data.train) - len(data.virtual)]],
+        validated_on=[d.name for d in data.validation],
         best_validation_rmse_mm=report.best_validation_rmse_mm, best_epoch=report.best_epoch,
         epochs=report.epochs, train_seconds=report.train_seconds, validation=validation,
         report={'summary': policy.summary, 'history': report.history,
@@ -101,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         config = load_policy_config(args.config)
         if args.virtual_count is not None:
             config = config.replace('virtual', count=args.virtual_count)
-        outcome = train_policy(args.dataset, args.offline_bag, args.output, config,
+        offline = [path for bag in args.offline_bag for path in read_offline_paths(bag)]
+        outcome = train_policy(args.dataset, offline, args.output, config,
                                progress=not args.quiet, log=print)
     except (ConfigError, ValueError, OSError) as error:
         print(f'error: {error}', file=sys.stderr)

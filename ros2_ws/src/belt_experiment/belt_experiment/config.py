@@ -40,6 +40,9 @@ class EpisodeTiming:
     service_timeout: float
 
 
+TRAINING_DEMONSTRATIONS = ('successful', 'all')
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     path: Path
@@ -48,6 +51,7 @@ class ExperimentConfig:
     sizes: dict[str, Sizes]
     episode: EpisodeTiming
     cell_parameters: Path | None  # the cell's parameter file; None: belt_bringup's cell.yaml
+    training_demonstrations: str  # which demonstrations the policies learn from
 
 
 def default_config_path() -> Path:
@@ -99,9 +103,14 @@ def load_experiment_config(path: Path | str | None = None) -> ExperimentConfig:
     cell_parameters = (path.parent / cell) if cell else None
     if cell_parameters is not None and not cell_parameters.is_file():
         raise reader.error('cell_parameters', f'{cell_parameters}: no such file')
+    training_reader = reader.section('training')
+    training_demonstrations = training_reader.string('demonstrations',
+                                                     choices=TRAINING_DEMONSTRATIONS)
+    training_reader.finish()
     config = ExperimentConfig(path=path, output_dir=Path(reader.string('output_dir')),
                               seeds=seeds, sizes=sizes, episode=episode,
-                              cell_parameters=cell_parameters)
+                              cell_parameters=cell_parameters,
+                              training_demonstrations=training_demonstrations)
     reader.finish()
     return config
 

@@ -1,6 +1,7 @@
 """Console script `experiment`: the paper's pipeline end to end on the node graph, in simulation.
 
     experiment [--mode full|quick] [--output-dir DIR] [--config experiment.yaml] [--fresh]
+               [--held-out-seed FIRST] [--held-out COUNT] [--from-run DIR]
 
 Stages, in order; each leaves its artefacts under the output directory and is recorded
 in `run.json` when it completes; a rerun skips completed stages and, inside the episode
@@ -14,14 +15,17 @@ stages, completed episodes, so a failed or interrupted run resumes where it stop
 3. `demonstrations`: offline paths 0..D-1, each on its own randomised task instance,
    followed by `hybrid_controller` while the simulated `operator` corrects them by
    pushing; `recorder` records each episode; the sim releases the belt and evaluates.
-4. `train`: the demonstration bags are exported (`demo_recorder.dataset`) and two
-   policies trained (`bc_policy.train`): on the human demonstrations only, and on virtual +
-   human.
-5. `evaluate`: every held-out instance under four conditions: the offline path alone,
-   the offline path corrected by the operator, the policy trained on the human
-   demonstrations, the policy trained on virtual + human (served by `policy_server`).
+4. `train`: the demonstrations that succeeded (`training.demonstrations`) are exported
+   (`demo_recorder.dataset`) and three policies trained (`bc_policy.train`): on them alone,
+   on virtual + them, and on virtual + them with the paper's state only.
+5. `evaluate`: every held-out instance (truth seeds `--held-out-seed` .. + `--held-out`,
+   by default the config's) under five conditions: the offline path alone, the offline path
+   corrected by the operator, and the paths of the three policies (served by
+   `policy_server`).
 6. `report`: `summary.json` and `report.html` (belt_experiment.report).
 
+`--from-run DIR` takes stages 1-4 from the run in DIR (its policies, its demonstrations) and
+evaluates them on this run's held-out instances: a second seed range without training again.
 A node that dies, a refused service or a timeout ends the run with one line naming the
 stage and the cause; recorded episodes are never deleted (an interrupted episode's bag
 stays under `bags/`, and the episode is run again on resume).
@@ -38,30 +42,39 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
-import rclpy
 import yaml
-from nav_msgs.srv import GetPlan
 
 from bc_policy.demonstrations import read_offline_paths
 from bc_policy.policy_config import load_policy_config
 from bc_policy.train import train_policy
-from belt_bringup.cell import cell_nodes
-from belt_common.messages import matrix_to_pose, path_message
-from belt_common.process_graph import Graph, NodeExited
+from belt_common.process_graph import NodeExited
+from belt_common.service_calls import ServiceCallError
 from belt_description.config import ConfigError
 from belt_description.robot import load_robot_config
 from belt_description.task_board import load_task_board
-from belt_experiment.client import ExperimentClient, GraphError
+from belt_experiment.cell import Cell, EpisodeSpec
 from belt_experiment.config import MODES, ExperimentConfig, load_config_for_command
-from belt_experiment.report import CONDITIONS, write_report
+from belt_experiment.report import write_report
+from belt_experiment.results import CONDITIONS
 from belt_planner.identification import IdentificationError, planner_parameters
 from belt_planner.identify import SampleError, identify
 from demo_recorder.dataset import export_dataset
 from sim_bridge.pull_test import pull_test
 
 RUN_FILE = 'run.json'
-POLICIES = {'bc_human': 0, 'bc_virtual': None}  # name -> virtual demonstrations (None: sizes)
-RESET_SETTLE = 0.6  # s of sim time after a reset: the controller's 0.5 s wrench tare window
+# The stages --from-run takes from another run.
+TRAINING_STAGES = ('identify', 'offline_paths', 'demonstrations', 'train')
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    state: str       # what the policy sees (bc_policy model.state)
+    virtual: bool    # trained on virtual demonstrations too
+
+
+POLICIES = {'bc_human': PolicySpec('position_and_progress', virtual=False),
+            'bc_virtual': PolicySpec('position_and_progress', virtual=True),
+            'bc_virtual_position': PolicySpec('position', virtual=True)}
 
 
 class StageFailed(RuntimeError):
@@ -70,27 +83,28 @@ class StageFailed(RuntimeError):
         super().__init__(f'stage {stage!r} failed: {cause}')
 
 
-@dataclass(frozen=True)
-class EpisodeSpec:
-    id: str
-    condition: str          # one of experiment_report.CONDITIONS, or 'demonstration'
-    seed: int               # the sim's truth seed
-    path_index: int         # offline path of the batch (the reference, or the policy's start)
-    operator: bool          # the simulated operator corrects while the path is followed
-
-    @property
-    def policy(self) -> str | None:
-        return self.condition if self.condition in POLICIES else None
-
-
 def log(message: str) -> None:
     print(f'[experiment] {message}', flush=True)
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """The unseen task instances: truth seeds first_seed .. first_seed + count - 1."""
+    first_seed: int
+    count: int
+
+    @property
+    def seeds(self) -> list[int]:
+        return list(range(self.first_seed, self.first_seed + self.count))
+
+    def episode_id(self, seed: int, condition: str) -> str:
+        return f'held_out_{seed}_{condition}'
 
 
 class Run:
     """One run's output directory and its record of completed stages (`run.json`)."""
 
-    def __init__(self, output_dir: Path, mode: str, fresh: bool) -> None:
+    def __init__(self, output_dir: Path, mode: str, fresh: bool, held_out: HeldOut) -> None:
         self.dir = output_dir
         if fresh and output_dir.exists():
             shutil.rmtree(output_dir)
@@ -101,6 +115,13 @@ class Run:
         if self.record['mode'] != mode:
             raise StageFailed('start', f'{output_dir} holds a {self.record["mode"]!r} run; '
                               f'use --fresh or another --output-dir for mode {mode!r}')
+        if self.record.get('held_out') != asdict(held_out):
+            # Other unseen instances than the last run's: evaluated (their episodes are new
+            # ids) and reported again; the other instances' episodes stay on disk.
+            for stage in ('evaluate', 'report'):
+                self.record['stages'].pop(stage, None)
+            self.record['held_out'] = asdict(held_out)
+            self._save()
 
     def done(self, stage: str) -> bool:
         return self.record['stages'].get(stage, {}).get('status') == 'done'
@@ -113,6 +134,9 @@ class Run:
         self.record['stages'][stage] = {
             'status': status, 'seconds': round(previous.get('seconds', 0.0) + seconds, 2),
             **fields}
+        self._save()
+
+    def _save(self) -> None:
         temporary = self.path.with_suffix('.tmp')
         temporary.write_text(json.dumps(self.record, indent=2))
         temporary.replace(self.path)
@@ -120,45 +144,56 @@ class Run:
     def episode_path(self, episode_id: str) -> Path:
         return self.dir / 'episodes' / f'{episode_id}.json'
 
+    def episode(self, episode_id: str) -> dict:
+        return json.loads(self.episode_path(episode_id).read_text())
+
+    def take_training_from(self, source_dir: Path) -> None:
+        """Stages 1-4 as the run in `source_dir` finished them, with its demonstrations'
+        episode records (their bags stay where they are)."""
+        source = json.loads((source_dir / RUN_FILE).read_text())
+        if source['mode'] != self.record['mode']:
+            raise StageFailed('start', f'{source_dir} holds a {source["mode"]!r} run, this '
+                              f'one is {self.record["mode"]!r}')
+        missing = [s for s in TRAINING_STAGES
+                   if source['stages'].get(s, {}).get('status') != 'done']
+        if missing:
+            raise StageFailed('start', f'{source_dir} has not finished {missing}')
+        for stage in TRAINING_STAGES:
+            self.record['stages'][stage] = {**source['stages'][stage], 'from_run':
+                                            str(source_dir)}
+        self.record['stages'].pop('evaluate', None)
+        self.record['stages'].pop('report', None)
+        (self.dir / 'episodes').mkdir(exist_ok=True)
+        for episode_id in source['stages']['demonstrations']['artefacts']['episodes']:
+            shutil.copyfile(source_dir / 'episodes' / f'{episode_id}.json',
+                            self.episode_path(episode_id))
+        self._save()
+
 
 class Experiment:
 
-    def __init__(self, config: ExperimentConfig, mode: str, run: Run) -> None:
-        self.config, self.mode, self.run = config, mode, run
+    def __init__(self, config: ExperimentConfig, mode: str, run: Run, held_out: HeldOut) -> None:
+        self.config, self.mode, self.run, self.held_out = config, mode, run, held_out
         self.sizes = config.sizes[mode]
-        self.graph: Graph | None = None
-        self.client: ExperimentClient | None = None
+        self.cell: Cell | None = None
         self.board = load_task_board()
         self.base_frame = load_robot_config().base_frame
         self.base_T_pulley = self.board.base_T_pulley(self.board.target)
-        self._offline_paths = None
 
     # --- the graph ------------------------------------------------------------------------
-    def start_graph(self) -> None:
-        identified = Path(self.run.artefacts('identify')['planner_parameters'])
-        self.graph = Graph(cell_nodes(self.run.dir, self.config.cell_parameters,
-                                      extra_files={'planner': [identified]}),
-                           self.run.dir / 'logs')
-        for name in ('sim', 'hybrid_controller', 'operator', 'recorder'):
-            self.graph.start(name)
-        self.graph.start('planner',
-                         **{'batch.count': self.sizes.offline_paths,
-                            'batch.seed': self.config.seeds.offline_paths})
-        rclpy.init()
-        self.client = ExperimentClient(self.graph.check, self.config.episode.service_timeout)
-        log(f'graph up: {list(self.graph.processes)} (pids {self.graph.pids()}); logs in '
-            f'{self.graph.log_dir}')
-        self.client.sim_now(timeout=self.config.episode.service_timeout)
-        self.client.spin_until(lambda: self.client.tool_poses > 0,
-                               self.config.episode.service_timeout,
-                               'hybrid_controller publishing its tool pose')
+    def start_cell(self) -> None:
+        self.cell = Cell(self.run.dir, self.run.dir / 'logs',
+                         Path(self.run.artefacts('identify')['planner_parameters']),
+                         self.config.cell_parameters, self.config.episode,
+                         {'batch.count': self.sizes.offline_paths,
+                          'batch.seed': self.config.seeds.offline_paths})
+        self.cell.start()
+        graph = self.cell.graph
+        log(f'graph up: {list(graph.processes)} (pids {graph.pids()}); logs in '
+            f'{graph.log_dir}')
 
-    def stop_graph(self) -> dict[str, int]:
-        if self.client is not None:
-            self.client.destroy_node()
-            rclpy.try_shutdown()
-            self.client = None
-        return self.graph.stop_all() if self.graph is not None else {}
+    def stop_cell(self) -> dict[str, int]:
+        return self.cell.stop() if self.cell is not None else {}
 
     # --- stages ---------------------------------------------------------------------------
     def identify(self) -> dict:
@@ -184,15 +219,12 @@ class Experiment:
 
     def offline_paths(self) -> dict:
         count = self.sizes.offline_paths
-        # From the task's exact start: the nominal world, just reset.
-        self.client.set_parameters('sim', {'seed': -1})
-        reset = self.client.trigger_json('/sim/reset')
-        self.client.wait_sim_time(reset['sim_time_s'] + RESET_SETTLE,
-                                  self.config.episode.wall_timeout, 'sim after reset')
+        self.cell.reset_nominal()  # from the task's exact start
         log(f'offline_paths: planning {count} paths (/planner/generate; progress in '
-            f'{self.graph.log_dir / "planner.log"})')
-        answer = self.client.trigger_json('/planner/generate',
-                                          timeout=20 * self.config.episode.service_timeout)
+            f'{self.cell.graph.log_dir / "planner.log"})')
+        client = self.cell.client
+        answer = client.trigger_json('/planner/generate',
+                                     timeout=20 * self.config.episode.service_timeout)
         if answer['written'] < count:
             raise StageFailed('offline_paths', f'only {answer["written"]} of {count} paths '
                               f'planned (failed: {answer["failed"]})')
@@ -200,7 +232,7 @@ class Experiment:
             f'{answer["bag"]}')
         # The band the planner kept, as the node has it (its defaults, the cell's file and
         # the identified model's): what the report judges tensions against.
-        band = self.client.get_parameters('planner', ['force.lower', 'force.upper'])
+        band = client.get_parameters('planner', ['force.lower', 'force.upper'])
         return {'bag': answer['bag'], 'written': answer['written'],
                 'force_band_n': [band['force.lower'], band['force.upper']]}
 
@@ -213,135 +245,115 @@ class Experiment:
         return {'episodes': [spec.id for spec in specs],
                 'successes': sum(result['success'] for result in results)}
 
+    def _training_demonstrations(self) -> tuple[list[str], str, str]:
+        """(episode ids, the selection made, a note on it) of the demonstrations to learn
+        from."""
+        episodes = self.run.artefacts('demonstrations')['episodes']
+        successful = [e for e in episodes if self.run.episode(e)['success']]
+        if self.config.training_demonstrations == 'all':
+            return episodes, 'all', f'{len(successful)} of the {len(episodes)} succeeded'
+        if len(successful) >= 2:
+            return successful, 'successful', (f'{len(successful)} of the {len(episodes)} '
+                                              'succeeded')
+        note = (f'only {len(successful)} of the {len(episodes)} demonstrations succeeded; '
+                'a validation split needs 2, so the policies learn from all of them')
+        log(f'train: {note}')
+        return episodes, 'all', note
+
     def train(self) -> dict:
         directory = self.run.dir / 'policies'
         directory.mkdir(exist_ok=True)
-        bags = [Path(json.loads(self.run.episode_path(episode).read_text())['bag'])
-                for episode in self.run.artefacts('demonstrations')['episodes']]
+        chosen, selection, note = self._training_demonstrations()
+        bags = [Path(self.run.episode(episode)['bag']) for episode in chosen]
         dataset = self.run.dir / 'dataset'
+        if dataset.exists():
+            shutil.rmtree(dataset)  # derived data of an unfinished stage: made again
         index = export_dataset(bags, dataset)
         if index['skipped']:
             raise StageFailed('train', f'demonstrations not exportable: {index["skipped"]}')
-        log(f'train: exported {len(index["episodes"])} demonstrations to {dataset}')
+        # A demonstration's name in the dataset is its bag's; its episode is the bag's folder.
+        episode_of = {Path(entry['file']).stem: Path(entry['bag']).parent.name
+                      for entry in index['episodes']}
+        log(f'train: {len(chosen)} demonstrations ({selection}) exported to {dataset}')
         policy_config = load_policy_config()
         policy_config = policy_config.replace('training', max_epochs=self.sizes.max_epochs,
                                               seed=self.config.seeds.training)
-        policy_config = policy_config.replace('virtual', seed=self.config.seeds.training)
-        offline_bag = Path(self.run.artefacts('offline_paths')['bag'])
-        artefacts = {'dataset': str(dataset)}
-        for name, virtual in POLICIES.items():
-            virtual = self.sizes.virtual_demonstrations if virtual is None else virtual
-            log(f'train: {name} on {len(bags)} human + {virtual} virtual demonstrations')
-            outcome = train_policy([dataset], [offline_bag] if virtual else [],
-                                   directory / f'{name}.safetensors',
-                                   policy_config.replace('virtual', count=virtual))
+        # Virtual demonstrations: the batch's other offline paths (not the demonstrations'
+        # own references), fitted, plus the demonstrations' pure corrections.
+        others = read_offline_paths(self.run.artefacts('offline_paths')['bag'])[
+            self.sizes.demonstrations:]
+        artefacts = {'dataset': str(dataset), 'selection': selection, 'note': note,
+                     'policies': {}}
+        for name, spec in POLICIES.items():
+            virtual = self.sizes.virtual_demonstrations if spec.virtual else 0
+            log(f'train: {name} ({spec.state}) on {len(chosen)} human + {virtual} virtual '
+                'demonstrations')
+            config = policy_config.replace('virtual', count=virtual,
+                                           seed=self.config.seeds.training)
+            config = config.replace('model', state=spec.state)
+            outcome = train_policy([dataset], others if virtual else [],
+                                   directory / f'{name}.safetensors', config)
             (directory / f'{name}_train.json').write_text(json.dumps(outcome.report, indent=2))
             log(f'train: {name}: best validation RMSE {outcome.best_validation_rmse_mm:.2f} mm '
                 f'at epoch {outcome.best_epoch} of {outcome.epochs} '
                 f'({outcome.train_seconds:.1f} s)')
-            artefacts[name] = str(outcome.checkpoint)
+            artefacts['policies'][name] = {
+                'checkpoint': str(outcome.checkpoint), 'state': spec.state,
+                'human_demonstrations': len(chosen), 'virtual_demonstrations': outcome.virtual,
+                'trained_on': [episode_of[n] for n in outcome.trained_on],
+                'validated_on': [episode_of[n] for n in outcome.validated_on],
+                'best_validation_rmse_mm': outcome.best_validation_rmse_mm}
         return artefacts
 
+    def held_out_ids(self) -> dict[str, list[str]]:
+        return {condition: [self.held_out.episode_id(seed, condition)
+                            for seed in self.held_out.seeds] for condition in CONDITIONS}
+
     def evaluate(self) -> dict:
-        seeds = self.config.seeds
-        instances = range(self.sizes.held_out)
-        specs = [EpisodeSpec(f'held_out_{i:02d}_{condition}', condition, seeds.held_out + i,
-                             i, operator=condition == 'human')
-                 for condition in CONDITIONS for i in instances]
-        for policy in (None, *POLICIES):
-            group = [spec for spec in specs if spec.policy == policy]
-            if policy is not None and not all(self.run.episode_path(s.id).exists()
-                                              for s in group):
-                self.graph.restart('policy_server',
-                                   policy_path=self.run.artefacts('train')[policy])
-            self.episodes('evaluate', group)
-        return {'episodes': [spec.id for spec in specs]}
+        policies = self.run.artefacts('train')['policies']
+        specs = [EpisodeSpec(self.held_out.episode_id(seed, condition), condition, seed,
+                             index, operator=condition == 'human',
+                             policy=policies[condition]['checkpoint']
+                             if condition in policies else None)
+                 for condition in CONDITIONS
+                 for index, seed in enumerate(self.held_out.seeds)]
+        self.episodes('evaluate', specs)
+        return {'episodes': [spec.id for spec in specs], 'held_out_seeds': self.held_out.seeds}
 
     def report(self) -> dict:
-        summary = write_report(self.run.dir, self.run.record, self.config, self.mode,
-                               self.board)
+        demonstrations = self.run.artefacts('demonstrations')['episodes']
+        held_out = self.held_out_ids()
+        wanted = demonstrations + [i for ids in held_out.values() for i in ids]
+        episodes = {i: self.run.episode(i) for i in wanted if self.run.episode_path(i).exists()}
+        seeds = {'demonstrations': self.config.seeds.demonstrations,
+                 'held_out': self.held_out.seeds}
+        summary = write_report(self.run.dir, self.run.record, self.sizes, seeds, episodes,
+                               held_out, demonstrations,
+                               self.run.artefacts('train')['policies'], self.board)
         log(f'report: {self.run.dir / "summary.json"}, {self.run.dir / "report.html"}')
         return {'summary': str(self.run.dir / 'summary.json'),
                 'report': str(self.run.dir / 'report.html'), 'table': summary['table']}
 
     # --- episodes ---------------------------------------------------------------------------
     def episodes(self, stage: str, specs: list[EpisodeSpec]) -> list[dict]:
-        results = []
+        """Run the episodes of `specs` that have no record yet (in the order given, so a
+        policy's episodes run together); every episode's record, in that order."""
+        offline_bag = Path(self.run.artefacts('offline_paths')['bag'])
         for number, spec in enumerate(specs, 1):
             path = self.run.episode_path(spec.id)
             if path.exists():
-                results.append(json.loads(path.read_text()))
                 continue
             started = time.monotonic()
-            result = self.episode(spec)
+            result = self.cell.episode(spec, offline_bag, self.base_T_pulley, self.base_frame)
             result['wall_time_s'] = round(time.monotonic() - started, 2)
             path.parent.mkdir(exist_ok=True)
             path.write_text(json.dumps(result, indent=2))
-            results.append(result)
             log(f'{stage} {number}/{len(specs)}: {spec.id} (seed {spec.seed}): '
-                f'{"success" if result["success"] else "failure"} '
-                f'({result["outcome"]}), peak tension {result["peak_tension_n"]:.1f} N, '
-                f'{result["wall_time_s"]:.1f} s')
-        return results
-
-    def offline_path(self, index: int):
-        if self._offline_paths is None:
-            self._offline_paths = read_offline_paths(self.run.artefacts('offline_paths')['bag'])
-        return self._offline_paths[index]
-
-    def reference(self, spec: EpisodeSpec):
-        """The path the controller follows in this episode, or None with the reason."""
-        frame = self.base_frame
-        if spec.policy is None:
-            path = self.offline_path(spec.path_index)
-            return path_message(path.matrices(), path.times, frame, 0), None
-        request = GetPlan.Request()
-        request.goal.header.frame_id = frame
-        request.goal.pose = matrix_to_pose(self.base_T_pulley)
-        plan = self.client.call(GetPlan, '/policy_server/generate_path', request).plan
-        if not plan.poses:
-            return None, 'refused: the policy gave no path (see logs/policy_server.log)'
-        return plan, None
-
-    def episode(self, spec: EpisodeSpec) -> dict:
-        client, timing = self.client, self.config.episode
-        deadline_s = timing.wall_timeout
-        client.trigger('/hybrid_controller/stop')
-        client.set_parameters('operator', {'enabled': spec.operator})
-        client.set_parameters('sim', {'seed': spec.seed})
-        client.set_parameters('recorder', {
-            'output_dir': str(self.run.dir / 'bags' / spec.id),
-            'episode.path_id': f'offline_path_{spec.path_index}',
-            'episode.operator': 'simulated' if spec.operator else 'none',
-            'episode.seed': spec.seed, 'episode.outcome': '',
-            'episode.notes': f'condition {spec.condition}'})
-        reset = client.trigger_json('/sim/reset')
-        client.wait_sim_time(reset['sim_time_s'] + RESET_SETTLE, deadline_s, 'sim after reset')
-        client.trigger('/recorder/start')
-        reference, refusal = self.reference(spec)
-        outcome, duration = 'released', 0.0
-        if reference is not None:
-            duration = client.publish_reference(reference)
-            start = client.sim_now()
-            client.wait_following(timing.service_timeout)
-            client.wait_sim_time(start + duration + timing.settle_before_release, deadline_s,
-                                 f'episode {spec.id}: following the reference')
-        else:
-            outcome = refusal
-        client.set_bool('/sim/grasp', False)
-        client.wait_sim_time(client.sim_now() + timing.settle_after_release, deadline_s,
-                             f'episode {spec.id}: settling after release')
-        metrics = json.loads(client.trigger('/sim/evaluate', require=False))
-        success = bool(metrics['success']) and reference is not None
-        client.set_parameters('recorder', {'episode.outcome':
-                                           'success' if success else 'failure'})
-        recorder = client.trigger('/recorder/stop')
-        client.trigger('/hybrid_controller/stop')
-        bags = sorted((self.run.dir / 'bags' / spec.id).iterdir())
-        return {**asdict(spec), 'success': success, 'outcome': outcome,
-                'peak_tension_n': float(metrics.get('peak_tension_n', float('nan'))),
-                'reference_duration_s': duration, 'truth': reset['truth'],
-                'metrics': metrics, 'bag': str(bags[-1]), 'recorder': recorder}
+                f'{"success" if result["success"] else "failure"}'
+                f'{"" if result["success"] else " (" + result["failure_reason"] + ")"}, '
+                f'peak tension {result["peak_tension_n"]:.1f} N, correction '
+                f'{result["correction_rms_mm"]:.1f} mm RMS, {result["wall_time_s"]:.1f} s')
+        return [self.run.episode(spec.id) for spec in specs]
 
     # --- the runner -----------------------------------------------------------------------
     def execute(self) -> None:
@@ -349,16 +361,16 @@ class Experiment:
             if self.run.done(stage.name):
                 log(f'{stage.name}: done in an earlier run, skipped')
                 continue
-            if stage.needs_graph and self.client is None:
-                self.start_graph()
+            if stage.needs_graph and self.cell is None:
+                self.start_cell()
             started = time.monotonic()
             try:
                 artefacts = stage.run(self)
             except StageFailed:
                 self.run.mark(stage.name, 'failed', time.monotonic() - started)
                 raise
-            except (NodeExited, GraphError, ConfigError, IdentificationError, SampleError,
-                    OSError, ValueError, RuntimeError, KeyError) as error:
+            except (NodeExited, ServiceCallError, ConfigError, IdentificationError,
+                    SampleError, OSError, ValueError, RuntimeError, KeyError) as error:
                 self.run.mark(stage.name, 'failed', time.monotonic() - started,
                               error=str(error))
                 raise StageFailed(stage.name, str(error)) from error
@@ -393,9 +405,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--output-dir', type=Path, help='default: the config\'s output_dir')
     parser.add_argument('--fresh', action='store_true',
                         help='delete the output directory first instead of resuming')
+    parser.add_argument('--held-out-seed', type=int, help='truth seed of the first unseen '
+                        'instance (default: the config\'s seeds.held_out)')
+    parser.add_argument('--held-out', type=int, help='how many unseen instances (default: '
+                        'the mode\'s sizes.held_out)')
+    parser.add_argument('--from-run', type=Path, help='take identification, offline paths, '
+                        'demonstrations and policies from this run\'s output directory')
     args = parser.parse_args(argv)
     config = load_config_for_command(args.config)
     output_dir = args.output_dir or config.output_dir
+    sizes = config.sizes[args.mode]
+    held_out = HeldOut(config.seeds.held_out if args.held_out_seed is None
+                       else args.held_out_seed,
+                       sizes.held_out if args.held_out is None else args.held_out)
+    if held_out.first_seed < 0 or not 1 <= held_out.count <= sizes.offline_paths:
+        parser.error(f'--held-out-seed must be >= 0 and --held-out 1..{sizes.offline_paths} '
+                     '(each instance runs one offline path of the batch)')
+    if args.from_run is not None and not (args.from_run / RUN_FILE).is_file():
+        parser.error(f'--from-run {args.from_run}: no {RUN_FILE} there')
     experiment = None
 
     def on_signal(signum, frame) -> None:
@@ -404,9 +431,12 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     started = time.monotonic()
     try:
-        run = Run(output_dir, args.mode, args.fresh)
-        log(f'mode {args.mode} into {output_dir} ({asdict(config.sizes[args.mode])})')
-        experiment = Experiment(config, args.mode, run)
+        run = Run(output_dir, args.mode, args.fresh, held_out)
+        if args.from_run is not None:
+            run.take_training_from(args.from_run)
+        log(f'mode {args.mode} into {output_dir} ({asdict(sizes)}); held-out truth seeds '
+            f'{held_out.seeds[0]}-{held_out.seeds[-1]}')
+        experiment = Experiment(config, args.mode, run, held_out)
         experiment.execute()
     except StageFailed as error:
         log(f'FAILED: {error}; rerun the same command to resume from this stage')
@@ -416,15 +446,16 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         if experiment is not None:
-            codes = experiment.stop_graph()
+            codes = experiment.stop_cell()
             if codes:
                 log(f'graph stopped: exit codes {codes}')
     table = run.record['stages']['report']['artefacts']['table']
     log(f'done in {time.monotonic() - started:.0f} s:')
     for row in table:
-        log(f'  {row["condition"]:<28} success {row["successes"]}/{row["episodes"]}  '
-            f'peak tension {row["peak_tension_mean_n"]:.1f} N (max '
-            f'{row["peak_tension_max_n"]:.1f})')
+        low, high = row['success_rate_ci95']
+        log(f'  {row["condition"]:<58} {row["successes"]:>2}/{row["episodes"]:<2} '
+            f'(95 % {100 * low:.0f}-{100 * high:.0f} %)  peak tension '
+            f'{row["peak_tension_mean_n"]:.1f} N (max {row["peak_tension_max_n"]:.1f})')
     return 0
 
 

@@ -1,7 +1,8 @@
 # The end-to-end experiment (console script `experiment`, the README's main job). Every value
 # is checked by belt_experiment/config.py. Seconds are sim time unless noted.
 output_dir: out/experiment
-seeds:
+seeds:                     # truth seeds; held_out are for the results table only (never tune on
+                           # them); a second range is a run's option (--held-out-seed)
   identification: -1       # truth seed of the belt the pull test identifies (-1: the
                            # cell's belt as made; each instance's is within its tolerance)
   demonstrations: 1        # demonstration i runs on truth seed demonstrations + i
@@ -21,6 +22,9 @@ sizes:
     virtual_demonstrations: 20
     held_out: 1
     max_epochs: 20
+training:
+  demonstrations: successful   # the policies learn from the demonstrations that seated the
+                               # belt (`all`: from every one); with fewer than 2 successes, all
 episode:
   settle_before_release: 1.0   # s after the reference ends, still holding the belt
   settle_after_release: 1.0    # s after letting go, before the sim evaluates the belt

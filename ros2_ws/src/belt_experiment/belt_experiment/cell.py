@@ -1,0 +1,152 @@
+"""A cell: one copy of the simulated cell's node graph with the client that drives it, and
+the episodes it runs.
+
+The graph is belt_bringup's (`sim`, `hybrid_controller`, `operator`, `recorder`, `planner`,
+`policy_server`), started with the identified belt model as a parameter file of the
+planner; logs go to `<log_dir>/<node>.log`. An episode, all through the graph:
+`/hybrid_controller/stop`; the operator's `enabled`; the sim's `seed`; the recorder's
+`output_dir` and `episode.*` metadata; `/sim/reset` (the arm back at the start, the belt
+looped on the large pulley and held); 0.6 s of sim time for the controller's wrench tare;
+`/recorder/start`; the reference (an offline path, or the policy server's path for the
+nominal target pulley) published latched on `/experiment/reference`; its duration plus
+`settle_before_release`; `/sim/grasp false`; `settle_after_release`; `/sim/evaluate`;
+`episode.outcome`; `/recorder/stop`. The episode's record (a dict, saved as JSON by the
+caller) holds its spec, outcome, metrics, truth, bag and the correction's size.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import rclpy
+from nav_msgs.srv import GetPlan
+
+from bc_policy.demonstrations import read_offline_paths
+from belt_bringup.cell import cell_nodes
+from belt_common.messages import matrix_to_pose, path_message
+from belt_common.process_graph import Graph
+from belt_experiment.client import ExperimentClient
+from belt_experiment.config import EpisodeTiming
+from belt_experiment.results import correction_size, failure_reason, read_episode_bag
+
+RESET_SETTLE = 0.6  # s of sim time after a reset: the controller's 0.5 s wrench tare window
+REFUSED = 'refused: the policy gave no path (see logs/policy_server.log)'
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    id: str
+    condition: str          # one of results.CONDITIONS, or 'demonstration'
+    seed: int               # the sim's truth seed
+    path_index: int         # offline path of the batch (the reference, or the policy's start)
+    operator: bool          # the simulated operator corrects while the path is followed
+    policy: str | None = None  # the checkpoint the policy server serves the reference from
+
+
+class Cell:
+    """The graph of one cell and its client; `start`, episodes, `stop`."""
+
+    def __init__(self, run_dir: Path, log_dir: Path, planner_parameters: Path,
+                 cell_parameters: Path | None, timing: EpisodeTiming,
+                 planner_overrides: dict[str, object]) -> None:
+        self.run_dir, self.timing = run_dir, timing
+        self.graph = Graph(cell_nodes(run_dir, cell_parameters,
+                                      extra_files={'planner': [planner_parameters]}), log_dir)
+        self.planner_overrides = planner_overrides
+        self.client: ExperimentClient | None = None
+        self.serving: str | None = None  # the policy checkpoint policy_server was started with
+        self._offline_paths: dict[Path, list] = {}
+
+    def start(self) -> None:
+        for name in ('sim', 'hybrid_controller', 'operator', 'recorder'):
+            self.graph.start(name)
+        self.graph.start('planner', **self.planner_overrides)
+        rclpy.init()
+        self.client = ExperimentClient(self.graph.check, self.timing.service_timeout)
+        self.client.sim_now(timeout=self.timing.service_timeout)
+        self.client.spin_until(lambda: self.client.tool_poses > 0, self.timing.service_timeout,
+                               'hybrid_controller publishing its tool pose')
+
+    def stop(self) -> dict[str, int]:
+        """Stop the client and the graph; the nodes' exit codes."""
+        if self.client is not None:
+            self.client.destroy_node()
+            rclpy.try_shutdown()
+            self.client = None
+        return self.graph.stop_all()
+
+    def serve(self, checkpoint: str | None) -> None:
+        """Have policy_server serve `checkpoint` (restarted with it when it serves another)."""
+        if checkpoint is not None and checkpoint != self.serving:
+            self.graph.restart('policy_server', policy_path=checkpoint)
+            self.serving = checkpoint
+
+    def reset_nominal(self) -> None:
+        """The task's exact start on the nominal world, the controller's tare done."""
+        self.client.set_parameters('sim', {'seed': -1})
+        reset = self.client.trigger_json('/sim/reset')
+        self.client.wait_sim_time(reset['sim_time_s'] + RESET_SETTLE, self.timing.wall_timeout,
+                                  'sim after reset')
+
+    def _offline_path(self, bag: Path, index: int):
+        if bag not in self._offline_paths:
+            self._offline_paths[bag] = read_offline_paths(bag)
+        return self._offline_paths[bag][index]
+
+    def _reference(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley, base_frame: str):
+        """The path the controller follows in this episode, or None with the reason."""
+        if spec.policy is None:
+            path = self._offline_path(offline_bag, spec.path_index)
+            return path_message(path.matrices(), path.times, base_frame, 0), None
+        request = GetPlan.Request()
+        request.goal.header.frame_id = base_frame
+        request.goal.pose = matrix_to_pose(base_T_pulley)
+        plan = self.client.call(GetPlan, '/policy_server/generate_path', request).plan
+        return (plan, None) if plan.poses else (None, REFUSED)
+
+    def episode(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley,
+                base_frame: str) -> dict:
+        client, timing = self.client, self.timing
+        bag_dir = self.run_dir / 'bags' / spec.id
+        self.serve(spec.policy)  # before the episode: a restart takes seconds
+        client.trigger('/hybrid_controller/stop')
+        client.set_parameters('operator', {'enabled': spec.operator})
+        client.set_parameters('sim', {'seed': spec.seed})
+        client.set_parameters('recorder', {
+            'output_dir': str(bag_dir), 'episode.path_id': f'offline_path_{spec.path_index}',
+            'episode.operator': 'simulated' if spec.operator else 'none',
+            'episode.seed': spec.seed, 'episode.outcome': '',
+            'episode.notes': f'condition {spec.condition}'})
+        reset = client.trigger_json('/sim/reset')
+        client.wait_sim_time(reset['sim_time_s'] + RESET_SETTLE, timing.wall_timeout,
+                             'sim after reset')
+        client.trigger('/recorder/start')
+        reference, refusal = self._reference(spec, offline_bag, base_T_pulley, base_frame)
+        outcome, duration = 'released', 0.0
+        if reference is not None:
+            duration = client.publish_reference(reference)
+            start = client.sim_now()
+            client.wait_following(timing.service_timeout)
+            client.wait_sim_time(start + duration + timing.settle_before_release,
+                                 timing.wall_timeout, f'episode {spec.id}: following the '
+                                 'reference')
+        else:
+            outcome = refusal
+        client.set_bool('/sim/grasp', False)
+        client.wait_sim_time(client.sim_now() + timing.settle_after_release,
+                             timing.wall_timeout, f'episode {spec.id}: settling after release')
+        metrics = json.loads(client.trigger('/sim/evaluate', require=False))
+        success = bool(metrics['success']) and reference is not None
+        client.set_parameters('recorder', {'episode.outcome':
+                                           'success' if success else 'failure'})
+        recorder = client.trigger('/recorder/stop')
+        client.trigger('/hybrid_controller/stop')
+        bag = sorted(bag_dir.iterdir())[-1]
+        return {**asdict(spec), 'success': success, 'outcome': outcome,
+                'failure_reason': '' if success else failure_reason(outcome, metrics),
+                'peak_tension_n': float(metrics.get('peak_tension_n', float('nan'))),
+                'reference_duration_s': duration, 'truth': reset['truth'],
+                'metrics': metrics, 'bag': str(bag), 'recorder': recorder,
+                **correction_size(read_episode_bag(bag)['correction'])}
