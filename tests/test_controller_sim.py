@@ -232,7 +232,8 @@ def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
 
 
 def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp_path):
-    """Sim `time_mode: fast` and the controller on `use_sim_time`: one command per state."""
+    """Sim `time_mode: fast` and the controller on `use_sim_time`: one command per state; a
+    trajectory stamped ahead starts at its stamp, in sim time."""
     planner = OfflinePlanner(load_planner_config())
     plan = planner.plan(planner.kinematics.config.home)
     nodes = [NodeProcess('sim_bridge', 'sim', {'with_belt': False, 'time_mode': 'fast',
@@ -247,19 +248,26 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         node.start()
     try:
         robot = Robot(ros_node)
-        stamps = []
-        ros_node.create_subscription(JointState, '/joint_states',
-                                     lambda m: stamps.append(time_to_nanoseconds(m.header.stamp)),
+        stamps, positions = [], []
+
+        def on_state(message):
+            stamps.append(time_to_nanoseconds(message.header.stamp))
+            positions.append(np.array(message.position)[[list(message.name).index(name)
+                                                         for name in robot.names]])
+        ros_node.create_subscription(JointState, '/joint_states', on_state,
                                      STATE_SUBSCRIBER_QOS)
         robot.wait_for_state()
         robot.spin(1.0)
         started_wall = time.monotonic()
         first_stamp = stamps[-1]
-        robot.reference.publish(joint_path_to_message(plan.path, tuple(robot.names)))
+        start_ns = first_stamp + 1_000_000_000  # a second of sim time ahead
+        trajectory = joint_path_to_message(plan.path, tuple(robot.names))
+        trajectory.header.stamp.sec, trajectory.header.stamp.nanosec = divmod(start_ns, 10 ** 9)
+        robot.reference.publish(trajectory)
         goal = plan.gripper_poses[-1][:3, 3]
         # Until the sim has run the path's duration plus two seconds, in sim time.
         deadline = time.monotonic() + 120.0
-        while (stamps[-1] - first_stamp) * 1e-9 < plan.path.duration + 2.0:
+        while (stamps[-1] - first_stamp) * 1e-9 < plan.path.duration + 3.0:
             robot.spin(0.2)
             assert time.monotonic() < deadline, 'sim time stopped advancing'
         wall = time.monotonic() - started_wall
@@ -267,6 +275,15 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         final = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
         assert np.linalg.norm(final - goal) < 2e-3, (tmp_path / 'controller.log').read_text()
         diagnostics = (tmp_path / 'sim.log').read_text()
+        # Held at the start until the stamp; half way along the path half the path's
+        # duration after it (started a second early or late, the tool would be 10 mm off).
+        tool = {s: robot.kinematics.frame_pose(q)[:3, 3] for s, q in zip(stamps, positions)}
+        before = [p for s, p in tool.items() if start_ns - 200_000_000 <= s < start_ns]
+        assert np.max(np.linalg.norm(np.array(before) - before[0], axis=1)) < 2e-4
+        half = start_ns + int(plan.path.duration / 2 * 1e9)
+        at_half = tool[min(tool, key=lambda s: abs(s - half))]
+        middle = planner.kinematics.frame_pose(plan.path.sample(plan.path.duration / 2))
+        assert np.linalg.norm(at_half - middle[:3, 3]) < 5e-3
         simulated = (stamps[-1] - first_stamp) * 1e-9
         print(f'lockstep: {simulated:.1f} s simulated in {wall:.1f} s wall '
               f'({simulated / wall:.2f} x real time)')

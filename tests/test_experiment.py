@@ -85,8 +85,10 @@ def _mcap_counts(bag: Path) -> dict[str, int]:
 
 
 def _start_quick_run(output_dir: Path) -> subprocess.Popen:
+    # One cell: the node killed below is the one running the episodes.
     return subprocess.Popen([str(executable_path('belt_experiment', 'experiment')), '--mode',
-                             'quick', '--output-dir', str(output_dir)], stdout=subprocess.PIPE,
+                             'quick', '--cells', '1', '--output-dir', str(output_dir)],
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
 
 
@@ -106,7 +108,8 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
     rest, _ = first.communicate(timeout=120)
     output = ''.join(lines) + rest
     assert first.returncode == 1, output
-    assert re.search(r"stage 'demonstrations' failed: node sim was killed by signal 9", output), \
+    assert re.search(r"stage 'demonstrations' failed: cell 0: node sim was killed by signal 9",
+                     output), \
         output
     first_episode = output_dir / 'episodes' / 'demonstration_00.json'
     recorded_before = first_episode.stat().st_mtime

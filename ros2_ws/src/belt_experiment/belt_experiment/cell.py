@@ -17,6 +17,7 @@ caller) holds its spec, outcome, metrics, truth, bag and the correction's size.
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -109,6 +110,7 @@ class Cell:
     def episode(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley,
                 base_frame: str) -> dict:
         client, timing = self.client, self.timing
+        started = time.monotonic()
         bag_dir = self.run_dir / 'bags' / spec.id
         self.serve(spec.policy)  # before the episode: a restart takes seconds
         client.trigger('/hybrid_controller/stop')
@@ -149,4 +151,5 @@ class Cell:
                 'peak_tension_n': float(metrics.get('peak_tension_n', float('nan'))),
                 'reference_duration_s': duration, 'truth': reset['truth'],
                 'metrics': metrics, 'bag': str(bag), 'recorder': recorder,
-                **correction_size(read_episode_bag(bag)['correction'])}
+                **correction_size(read_episode_bag(bag)['correction']),
+                'wall_time_s': round(time.monotonic() - started, 2)}

@@ -53,6 +53,13 @@ from belt_description.config import ConfigError
 from belt_description.robot import load_robot_config
 from belt_description.task_board import load_task_board
 from belt_experiment.cell import Cell, EpisodeSpec
+from belt_experiment.cells import (
+    CellSettings,
+    LocalCells,
+    RayCells,
+    default_cell_count,
+    describe_failures,
+)
 from belt_experiment.config import MODES, ExperimentConfig, load_config_for_command
 from belt_experiment.report import write_report
 from belt_experiment.results import CONDITIONS
@@ -170,30 +177,43 @@ class Run:
         self._save()
 
 
+@dataclass(frozen=True)
+class Cells:
+    """Where the episodes run: `count` cells, local worker processes or, with `ray` (an
+    address, 'auto' or 'local'), Ray actors (`shared`: the run's directory is on a
+    filesystem every node of the cluster mounts)."""
+    count: int
+    ray: str | None = None
+    shared: bool = False
+
+
 class Experiment:
 
-    def __init__(self, config: ExperimentConfig, mode: str, run: Run, held_out: HeldOut) -> None:
+    def __init__(self, config: ExperimentConfig, mode: str, run: Run, held_out: HeldOut,
+                 cells: Cells) -> None:
         self.config, self.mode, self.run, self.held_out = config, mode, run, held_out
+        self.cells = cells
         self.sizes = config.sizes[mode]
-        self.cell: Cell | None = None
+        self.cell: Cell | None = None  # the planner's, while the offline paths are planned
         self.board = load_task_board()
         self.base_frame = load_robot_config().base_frame
         self.base_T_pulley = self.board.base_T_pulley(self.board.target)
 
     # --- the graph ------------------------------------------------------------------------
-    def start_cell(self) -> None:
-        self.cell = Cell(self.run.dir, self.run.dir / 'logs',
-                         Path(self.run.artefacts('identify')['planner_parameters']),
-                         self.config.cell_parameters, self.config.episode,
-                         {'batch.count': self.sizes.offline_paths,
-                          'batch.seed': self.config.seeds.offline_paths})
-        self.cell.start()
-        graph = self.cell.graph
-        log(f'graph up: {list(graph.processes)} (pids {graph.pids()}); logs in '
-            f'{graph.log_dir}')
+    def cell_settings(self) -> CellSettings:
+        offline = self.run.record['stages'].get('offline_paths', {})
+        return CellSettings(
+            run_dir=self.run.dir,
+            planner_parameters=Path(self.run.artefacts('identify')['planner_parameters']),
+            cell_parameters=self.config.cell_parameters, timing=self.config.episode,
+            planner_overrides={'batch.count': self.sizes.offline_paths,
+                               'batch.seed': self.config.seeds.offline_paths},
+            offline_bag=Path(offline.get('artefacts', {}).get('bag', '')),
+            base_T_pulley=self.base_T_pulley, base_frame=self.base_frame)
 
     def stop_cell(self) -> dict[str, int]:
-        return self.cell.stop() if self.cell is not None else {}
+        codes, self.cell = (self.cell.stop() if self.cell is not None else {}), None
+        return codes
 
     # --- stages ---------------------------------------------------------------------------
     def identify(self) -> dict:
@@ -218,6 +238,20 @@ class Experiment:
                 'true_loop_stiffness_n_per_m': pull.true_loop_stiffness_n_per_m}
 
     def offline_paths(self) -> dict:
+        """Planned on a cell of this process (the episodes' cells come after)."""
+        self.cell = self.cell_settings().make_cell(0)
+        self.cell.start()
+        graph = self.cell.graph
+        log(f'graph up: {list(graph.processes)} (pids {graph.pids()}); logs in '
+            f'{graph.log_dir}')
+        try:
+            return self._plan_offline_paths()
+        finally:
+            codes = self.stop_cell()
+            if any(codes.values()):
+                log(f'offline_paths: graph stopped with exit codes {codes}')
+
+    def _plan_offline_paths(self) -> dict:
         count = self.sizes.offline_paths
         self.cell.reset_nominal()  # from the task's exact start
         log(f'offline_paths: planning {count} paths (/planner/generate; progress in '
@@ -336,24 +370,50 @@ class Experiment:
 
     # --- episodes ---------------------------------------------------------------------------
     def episodes(self, stage: str, specs: list[EpisodeSpec]) -> list[dict]:
-        """Run the episodes of `specs` that have no record yet (in the order given, so a
-        policy's episodes run together); every episode's record, in that order."""
-        offline_bag = Path(self.run.artefacts('offline_paths')['bag'])
-        for number, spec in enumerate(specs, 1):
-            path = self.run.episode_path(spec.id)
-            if path.exists():
-                continue
-            started = time.monotonic()
-            result = self.cell.episode(spec, offline_bag, self.base_T_pulley, self.base_frame)
-            result['wall_time_s'] = round(time.monotonic() - started, 2)
-            path.parent.mkdir(exist_ok=True)
-            path.write_text(json.dumps(result, indent=2))
-            log(f'{stage} {number}/{len(specs)}: {spec.id} (seed {spec.seed}): '
-                f'{"success" if result["success"] else "failure"}'
-                f'{"" if result["success"] else " (" + result["failure_reason"] + ")"}, '
-                f'peak tension {result["peak_tension_n"]:.1f} N, correction '
-                f'{result["correction_rms_mm"]:.1f} mm RMS, {result["wall_time_s"]:.1f} s')
+        """Run the episodes of `specs` that have no record yet on the run's cells (in the
+        order given to whichever cell is free, so a policy's episodes run together); every
+        episode's record, in the order of `specs`."""
+        todo = [spec for spec in specs if not self.run.episode_path(spec.id).exists()]
+        if todo:
+            count = min(self.cells.count, len(todo))
+            settings = self.cell_settings()
+            pool = (RayCells(settings, count, self.cells.ray, self.cells.shared)
+                    if self.cells.ray else LocalCells(settings, count))
+            where = f'Ray at {self.cells.ray}' if self.cells.ray else 'this machine'
+            log(f'{stage}: {len(todo)} episodes on {count} cell{"s" * (count > 1)} '
+                f'({where}); {len(specs) - len(todo)} done earlier')
+            failures: list[tuple[int, str, str]] = []
+            finished = [len(specs) - len(todo)]
+
+            def on_message(message: tuple) -> None:
+                kind, cell = message[0], message[1]
+                if kind == 'up':
+                    log(f'cell {cell}: {message[2]}')
+                elif kind == 'failed':
+                    failures.append((cell, message[2], message[3]))
+                    log(f'cell {cell}: FAILED{" " + message[2] if message[2] else ""}: '
+                        f'{message[3]}')
+                elif kind == 'episode':
+                    finished[0] += 1
+                    self._save_episode(stage, cell, message[2], finished[0], len(specs))
+            pool.run(todo, on_message)
+            if failures:
+                raise StageFailed(stage, describe_failures(failures))
         return [self.run.episode(spec.id) for spec in specs]
+
+    def _save_episode(self, stage: str, cell: int, record: dict, number: int,
+                      total: int) -> None:
+        record['cell'] = cell
+        path = self.run.episode_path(record['id'])
+        path.parent.mkdir(exist_ok=True)
+        temporary = path.with_suffix('.tmp')
+        temporary.write_text(json.dumps(record, indent=2))
+        temporary.replace(path)
+        log(f'{stage} {number}/{total}: {record["id"]} (seed {record["seed"]}, cell {cell}): '
+            f'{"success" if record["success"] else "failure"}'
+            f'{"" if record["success"] else " (" + record["failure_reason"] + ")"}, '
+            f'peak tension {record["peak_tension_n"]:.1f} N, correction '
+            f'{record["correction_rms_mm"]:.1f} mm RMS, {record["wall_time_s"]:.1f} s')
 
     # --- the runner -----------------------------------------------------------------------
     def execute(self) -> None:
@@ -361,8 +421,6 @@ class Experiment:
             if self.run.done(stage.name):
                 log(f'{stage.name}: done in an earlier run, skipped')
                 continue
-            if stage.needs_graph and self.cell is None:
-                self.start_cell()
             started = time.monotonic()
             try:
                 artefacts = stage.run(self)
@@ -380,20 +438,18 @@ class Experiment:
 
 @dataclass(frozen=True)
 class Stage:
-    """One stage of the pipeline: its name in run.json, what it does (its artefacts), and
-    whether it needs the node graph up."""
+    """One stage of the pipeline: its name in run.json and what it does (its artefacts)."""
     name: str
     run: Callable[[Experiment], dict]
-    needs_graph: bool
 
 
 STAGES: tuple[Stage, ...] = (
-    Stage('identify', Experiment.identify, needs_graph=False),
-    Stage('offline_paths', Experiment.offline_paths, needs_graph=True),
-    Stage('demonstrations', Experiment.demonstrations, needs_graph=True),
-    Stage('train', Experiment.train, needs_graph=False),
-    Stage('evaluate', Experiment.evaluate, needs_graph=True),
-    Stage('report', Experiment.report, needs_graph=False),
+    Stage('identify', Experiment.identify),
+    Stage('offline_paths', Experiment.offline_paths),
+    Stage('demonstrations', Experiment.demonstrations),
+    Stage('train', Experiment.train),
+    Stage('evaluate', Experiment.evaluate),
+    Stage('report', Experiment.report),
 )
 
 
@@ -411,7 +467,17 @@ def main(argv: list[str] | None = None) -> int:
                         'the mode\'s sizes.held_out)')
     parser.add_argument('--from-run', type=Path, help='take identification, offline paths, '
                         'demonstrations and policies from this run\'s output directory')
+    parser.add_argument('--cells', type=int, default=default_cell_count(),
+                        help='episodes at once, each on a cell of its own (default: one per '
+                        'core this process may use, here %(default)s)')
+    parser.add_argument('--ray', metavar='ADDRESS', help='run the cells as actors of the Ray '
+                        "cluster at ADDRESS ('auto': the one this machine belongs to, 'local': "
+                        'start one here); without it no Ray process is started')
+    parser.add_argument('--ray-shared', action='store_true', help='the output directory is on '
+                        'a filesystem every Ray node mounts (else bags are copied back)')
     args = parser.parse_args(argv)
+    if args.cells < 1:
+        parser.error('--cells must be at least 1')
     config = load_config_for_command(args.config)
     output_dir = args.output_dir or config.output_dir
     sizes = config.sizes[args.mode]
@@ -436,7 +502,8 @@ def main(argv: list[str] | None = None) -> int:
             run.take_training_from(args.from_run)
         log(f'mode {args.mode} into {output_dir} ({asdict(sizes)}); held-out truth seeds '
             f'{held_out.seeds[0]}-{held_out.seeds[-1]}')
-        experiment = Experiment(config, args.mode, run, held_out)
+        experiment = Experiment(config, args.mode, run, held_out,
+                                Cells(args.cells, args.ray, args.ray_shared))
         experiment.execute()
     except StageFailed as error:
         log(f'FAILED: {error}; rerun the same command to resume from this stage')

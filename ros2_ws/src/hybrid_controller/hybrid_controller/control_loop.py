@@ -177,6 +177,9 @@ class ControlLoop:
             outputs.send(self.law.q_command)
             machine.stand_still()
             return False
+        if machine.before_start(now):
+            outputs.send(self.law.q_command)
+            return False
         sample = machine.following.sample(machine.reference_time)
         jump = self.monitor.check_reference_step(machine.previous_position, sample.position)
         if jump:
@@ -201,8 +204,8 @@ class ControlLoop:
         machine.advance(sample.position, sample.finished, self.period)
         return True
 
-    def _handle_requests(self, requests: list[Request], reference: ToolReference | None
-                         ) -> None:
+    def _handle_requests(self, requests: list[Request], reference: ToolReference | None,
+                         start_time: float | None) -> None:
         machine = self.machine
         deferred = []
         for request in requests:
@@ -212,7 +215,7 @@ class ControlLoop:
                 self.monitor = SafetyMonitor(self.config.safety, self.monitor.dof)
             elif request is Request.START:
                 if reference is not None and self.inputs.q is not None:
-                    self._start(reference)
+                    self._start(reference, start_time)
                 else:
                     deferred.append(request)  # a reference before the first joint state
             elif request is Request.STOP:
@@ -225,7 +228,7 @@ class ControlLoop:
         if deferred:
             self.requests.put_back(deferred)
 
-    def _start(self, reference: ToolReference) -> None:
+    def _start(self, reference: ToolReference, start_time: float | None) -> None:
         inputs = self.inputs
         self.law.reset(inputs.q)
         tool = self.kinematics.frame_pose(inputs.q)[:3, 3]
@@ -237,7 +240,7 @@ class ControlLoop:
             return
         if self.config.tare_on_start and inputs.wrench is not None:
             self.law.tare(np.mean(inputs.recent_wrenches, axis=0), inputs.q)
-        self.machine.start(reference)
+        self.machine.start(reference, start_time)
 
     def _adopt_moved_arm(self, q: np.ndarray) -> None:
         """While idle, an arm far from its last command was moved or reset from outside

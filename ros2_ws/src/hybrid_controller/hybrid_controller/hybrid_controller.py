@@ -30,6 +30,8 @@ reference jump stays held until `~/start` or `~/hold false` (`loop_state.py`).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
@@ -58,6 +60,7 @@ from hybrid_controller.loop_state import LoopState, Request
 from hybrid_controller.reference import ToolReference
 
 COMMAND_TOPIC = '/forward_position_controller/commands'
+MAX_START_DELAY = 10.0  # s a reference's stamp may lie ahead of this node's clock
 DIAGNOSTICS_PERIOD = 1.0  # s, diagnostic_updater's default
 
 
@@ -103,10 +106,30 @@ class HybridControllerNode(Node):
 
     # --- reference ----------------------------------------------------------------------
 
-    def _set_reference(self, reference: ToolReference, source: str) -> None:
-        self.loop.requests.put_reference(reference, start=self.config.auto_start)
+    def _start_time(self, stamp) -> float | None:
+        """When a reference stamped `stamp` starts, on the loop's clock (None: at once).
+
+        As a JointTrajectory's header says (ROS convention, also taken for a Path): a stamp
+        in the future is when to begin; zero, or one in the past, is now. A stamp further
+        ahead than MAX_START_DELAY is another clock's (a planner on wall time driving a
+        sim-time controller): at once, with a warning."""
+        stamp_s = time_to_nanoseconds(stamp) * 1e-9
+        ahead = stamp_s - self.get_clock().now().nanoseconds * 1e-9
+        if stamp_s == 0.0 or ahead <= 0.0:
+            return None
+        if ahead > MAX_START_DELAY:
+            self.get_logger().warn(f'reference stamped {ahead:.1f} s ahead of this node\'s '
+                                   'clock (another clock\'s?): following it at once')
+            return None
+        return stamp_s if self.loop.sim_time else time.monotonic() + ahead
+
+    def _set_reference(self, reference: ToolReference, source: str, stamp) -> None:
+        start_time = self._start_time(stamp)
+        self.loop.requests.put_reference(reference, start=self.config.auto_start,
+                                         start_time=start_time)
+        when = '' if start_time is None else f', starting at {start_time:.3f} s'
         self.get_logger().info(f'new reference from {source}: {len(reference.times)} poses, '
-                               f'{reference.duration:.2f} s')
+                               f'{reference.duration:.2f} s{when}')
 
     def _on_trajectory(self, message: JointTrajectory) -> None:
         try:
@@ -115,7 +138,7 @@ class HybridControllerNode(Node):
         except ValueError as error:
             self.get_logger().error(f'rejecting trajectory reference: {error}')
             return
-        self._set_reference(reference, self.config.reference_topic)
+        self._set_reference(reference, self.config.reference_topic, message.header.stamp)
 
     def _on_path(self, message: Path) -> None:
         try:
@@ -132,7 +155,7 @@ class HybridControllerNode(Node):
         if len(message.poses) > 1 and reference.duration <= 0.0:
             self.get_logger().error('rejecting path reference: poses are not time-stamped')
             return
-        self._set_reference(reference, self.config.reference_topic)
+        self._set_reference(reference, self.config.reference_topic, message.header.stamp)
 
     # --- parameters ---------------------------------------------------------------------
 

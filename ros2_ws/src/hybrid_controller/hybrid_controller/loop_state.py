@@ -34,6 +34,7 @@ class LoopState(Enum):
     """What the loop is doing, as /diagnostics says it (the value is the text)."""
     WAITING = 'waiting for /joint_states'  # before the first cycle
     IDLE = 'idle: no reference'
+    STARTING = 'holding until the reference starts'  # a reference stamped in the future
     FOLLOWING = 'following'
     AT_END = 'at the reference end'        # following, the reference time past its end
     HOLDING = 'holding'                    # with a reason
@@ -53,23 +54,26 @@ class Requests:
         self._lock = threading.Lock()
         self.pending: list[Request] = []
         self.reference: ToolReference | None = None  # the newest one received
+        self.start_time: float | None = None  # when to start following it (loop clock, s)
 
     def put(self, request: Request) -> None:
         with self._lock:
             self.pending.append(request)
 
-    def put_reference(self, reference: ToolReference, start: bool) -> None:
-        """A new reference to follow on the next `START` (and, with `start`, that request)."""
+    def put_reference(self, reference: ToolReference, start: bool,
+                      start_time: float | None = None) -> None:
+        """A new reference to follow on the next `START` (and, with `start`, that request),
+        from `start_time` on the loop's clock (None: at once)."""
         with self._lock:
-            self.reference = reference
+            self.reference, self.start_time = reference, start_time
             if start:
                 self.pending.append(Request.START)
 
-    def take(self) -> tuple[list[Request], ToolReference | None]:
-        """The requests in the order they came, and the newest reference."""
+    def take(self) -> tuple[list[Request], ToolReference | None, float | None]:
+        """The requests in the order they came, the newest reference and its start time."""
         with self._lock:
             requests, self.pending = self.pending, []
-            return requests, self.reference
+            return requests, self.reference, self.start_time
 
     def put_back(self, requests: list[Request]) -> None:
         """Requests the loop cannot act on yet, to be taken again before any newer one."""
@@ -89,6 +93,7 @@ class LoopStateMachine:
         self.state = LoopState.WAITING
         self.reason = ''                  # why, while HOLDING
         self.following: ToolReference | None = None
+        self.start_time: float | None = None  # loop clock (s) at which `following` starts
         self.reference_time = 0.0         # s along `following`
         self.previous_position: np.ndarray | None = None  # the reference one cycle ago
         self.held_by_user = False
@@ -104,10 +109,19 @@ class LoopStateMachine:
         return self.latched_fault or self.input_fault or (
             'on request' if self.held_by_user else '')
 
-    def start(self, reference: ToolReference) -> None:
-        """Follow `reference` from its start; clears the user's hold and a latched fault."""
+    def start(self, reference: ToolReference, start_time: float | None = None) -> None:
+        """Follow `reference` from its start (at `start_time` on the loop's clock, None: at
+        once); clears the user's hold and a latched fault."""
         self.following, self.reference_time, self.previous_position = reference, 0.0, None
+        self.start_time = start_time
         self.latched_fault, self.held_by_user = None, False
+
+    def before_start(self, now: float) -> bool:
+        """Whether the followed reference is due later: the arm holds until then."""
+        if self.start_time is None or now >= self.start_time:
+            return False
+        self.state = LoopState.STARTING
+        return True
 
     def stop(self) -> None:
         self.following = None

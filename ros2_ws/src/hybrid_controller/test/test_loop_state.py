@@ -24,29 +24,29 @@ def message(machine: LoopStateMachine) -> str:
 
 def test_state_texts_are_the_diagnostics_messages():
     assert [state.text('x') for state in LoopState] == [
-        'waiting for /joint_states', 'idle: no reference', 'following', 'at the reference end',
-        'holding: x']
+        'waiting for /joint_states', 'idle: no reference', 'holding until the reference starts',
+        'following', 'at the reference end', 'holding: x']
 
 
 def test_requests_come_out_in_order_with_the_newest_reference():
     requests = Requests()
-    assert requests.take() == ([], None) and not requests.pending
+    assert requests.take() == ([], None, None) and not requests.pending
     first, second = two_pose_reference(), two_pose_reference(0.02)
-    requests.put_reference(first, start=False)
+    requests.put_reference(first, start=False, start_time=3.0)
     requests.put(Request.HOLD)
-    requests.put_reference(second, start=True)
+    requests.put_reference(second, start=True, start_time=5.5)
     requests.put(Request.RECONFIGURE)
     assert requests.pending  # what the loop peeks at without the lock
-    taken, reference = requests.take()
+    taken, reference, start_time = requests.take()
     assert taken == [Request.HOLD, Request.START, Request.RECONFIGURE]
-    assert reference is second and requests.reference is second
-    assert not requests.pending and requests.take() == ([], second)
+    assert reference is second and requests.reference is second and start_time == 5.5
+    assert not requests.pending and requests.take() == ([], second, 5.5)
 
 
 def test_a_deferred_request_comes_before_newer_ones():
     requests = Requests()
     requests.put(Request.START)
-    deferred, _ = requests.take()
+    deferred, _, _ = requests.take()
     requests.put(Request.STOP)  # a callback, while the loop handled the START
     requests.put_back(deferred)
     assert requests.take()[0] == [Request.START, Request.STOP]
@@ -155,3 +155,12 @@ def test_a_dropped_reference_holds_with_its_reason():
     machine.idle()
     assert message(machine) == "holding: control cycle failed: ValueError('x')"
     assert machine.hold_reason() == "control cycle failed: ValueError('x')"
+
+
+def test_a_reference_stamped_ahead_holds_until_its_start_time():
+    machine = LoopStateMachine()
+    machine.start(two_pose_reference(), start_time=10.0)
+    assert machine.before_start(9.998) and machine.state is LoopState.STARTING
+    assert not machine.before_start(10.0)  # due: the loop follows from this cycle on
+    machine.start(two_pose_reference())      # no start time: at once
+    assert not machine.before_start(0.0)

@@ -1,0 +1,78 @@
+"""Episodes on parallel cells: the same episodes on one cell, on two local cells and on two
+Ray actors of a local Ray cluster give the same outcomes and tensions, and their bags and
+records end up in the run's directory."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from belt_experiment.cell import EpisodeSpec
+from belt_experiment.cells import LocalCells, RayCells
+from belt_experiment.config import load_experiment_config
+from belt_experiment.experiment import Cells, Experiment, HeldOut, Run
+
+# Truth seeds below 1000 (the held-out ranges are the results table's alone); the offline
+# paths of the batch, one with the simulated person correcting.
+SPECS = [EpisodeSpec('uncorrected_21', 'offline', 21, 0, operator=False),
+         EpisodeSpec('corrected_22', 'human', 22, 1, operator=True)]
+
+
+@pytest.fixture(scope='module')
+def planned(tmp_path_factory):
+    """A quick-mode run through its offline paths: what the episodes need."""
+    run_dir = tmp_path_factory.mktemp('cells') / 'run'
+    config = load_experiment_config()
+    run = Run(run_dir, 'quick', False, HeldOut(21, 1))
+    experiment = Experiment(config, 'quick', run, HeldOut(21, 1), Cells(1))
+    for stage in ('identify', 'offline_paths'):
+        run.mark(stage, 'done', 0.0, artefacts=getattr(experiment, stage)())
+    return experiment
+
+
+def run_on(pool_type, experiment, run_dir: Path, **options) -> dict[str, dict]:
+    settings = replace(experiment.cell_settings(), run_dir=run_dir)
+    records, failures = {}, []
+
+    def on_message(message):
+        if message[0] == 'episode':
+            records[message[2]['id']] = {**message[2], 'cell': message[1]}
+        elif message[0] == 'failed':
+            failures.append(message)
+    pool_type(settings, **options).run(list(SPECS), on_message)
+    assert not failures, failures
+    return records
+
+
+def outcome(record: dict) -> tuple:
+    metrics = record['metrics']
+    return (record['success'], record['failure_reason'], record['peak_tension_n'],
+            metrics['tension_n'], metrics['elongation_m'], record['correction_rms_mm'])
+
+
+@pytest.mark.timeout(900)
+def test_one_cell_two_cells_and_ray_give_the_same_episodes(planned, tmp_path):
+    one = run_on(LocalCells, planned, tmp_path / 'one', count=1)
+    two = run_on(LocalCells, planned, tmp_path / 'two', count=2)
+    on_ray = run_on(RayCells, planned, tmp_path / 'ray', count=2, address='local')
+    assert set(one) == set(two) == set(on_ray) == {spec.id for spec in SPECS}
+    for spec in SPECS:
+        assert outcome(one[spec.id]) == outcome(two[spec.id]) == outcome(on_ray[spec.id]), \
+            spec.id
+    # Two cells ran the two episodes, one each (each started its own graph on its domain).
+    assert {record['cell'] for record in two.values()} == {0, 1}
+    assert {record['cell'] for record in on_ray.values()} == {0, 1}
+    for directory, records in (('two', two), ('ray', on_ray)):
+        for spec in SPECS:
+            bag = Path(records[spec.id]['bag'])
+            # The bag is in the run's directory, whichever cell recorded it, and reads back
+            # with the mcap library.
+            assert bag.parent == tmp_path / directory / 'bags' / spec.id
+            with open(next(bag.glob('*.mcap')), 'rb') as stream:
+                topics = {channel.topic for _, channel, _ in make_reader(stream).iter_messages()}
+            assert {'/joint_states', '/sim/belt_state', '/experiment/reference'} <= topics
+    # Each local cell logs under the run's logs; a Ray actor on its own node's directory.
+    assert all((tmp_path / 'two' / 'logs' / f'cell_{i}' / 'sim.log').exists() for i in (0, 1))
+    print(json.dumps({spec.id: outcome(one[spec.id]) for spec in SPECS}))
