@@ -1,0 +1,82 @@
+"""Benchmark the experiment's cells: the same 8 quick-mode episodes on 1 and on 2 local cells.
+
+    source scripts/env.sh && python bench/cells.py --json out/bench/cells.json
+
+A quick-mode run's identification and offline paths are made once (not timed); then 8
+episodes (offline paths 0-7, the simulated person correcting every second one, truth seeds
+201-208: below the held-out ranges) run on one cell and again on two, each cell a worker
+process with its graph on a ROS domain of its own. Reports the episodes per minute of wall
+time of both, the speed-up of two cells over one (the in-run baseline), and whether both
+gave identical outcomes and tensions. The load average is reported beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from bench_output import write_figures
+
+from belt_experiment.cell import EpisodeSpec
+from belt_experiment.cells import LocalCells
+from belt_experiment.config import load_experiment_config
+from belt_experiment.experiment import Cells, Experiment, HeldOut, Run
+
+SPECS = [EpisodeSpec(f'bench_{seed}', 'human' if i % 2 else 'offline', seed, i,
+                     operator=bool(i % 2)) for i, seed in enumerate(range(201, 209))]
+
+
+def timed(experiment: Experiment, run_dir: Path, count: int) -> tuple[dict, float]:
+    settings = replace(experiment.cell_settings(), run_dir=run_dir)
+    records, failures = {}, []
+
+    def on_message(message):
+        if message[0] == 'episode':
+            records[message[2]['id']] = message[2]
+        elif message[0] == 'failed':
+            failures.append(message)
+    began = time.monotonic()
+    LocalCells(settings, count).run(list(SPECS), on_message)
+    elapsed = time.monotonic() - began
+    if failures:
+        raise SystemExit(f'cells failed: {failures}')
+    return records, elapsed
+
+
+def outcome(record: dict) -> tuple:
+    return (record['success'], record['peak_tension_n'], record['metrics']['tension_n'])
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--json', type=Path, required=True)
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix='bench_cells_'))
+    run = Run(work / 'run', 'quick', False, HeldOut(201, 1))
+    experiment = Experiment(load_experiment_config(), 'quick', run, HeldOut(201, 1), Cells(1))
+    for stage in ('identify', 'offline_paths'):
+        run.mark(stage, 'done', 0.0, artefacts=getattr(experiment, stage)())
+    load_before = os.getloadavg()
+    one, one_s = timed(experiment, work / 'one', 1)
+    two, two_s = timed(experiment, work / 'two', 2)
+    figures = {
+        'episodes': len(SPECS),
+        'episodes_per_min_1': round(60.0 * len(one) / one_s, 2),
+        'episodes_per_min_2': round(60.0 * len(two) / two_s, 2),
+        'speedup_2_cells': round(one_s / two_s, 3),
+        'identical': all(outcome(one[s.id]) == outcome(two[s.id]) for s in SPECS),
+        'wall_s_1': round(one_s, 1), 'wall_s_2': round(two_s, 1),
+        'load_average_before': [round(x, 2) for x in load_before],
+        'load_average_after': [round(x, 2) for x in os.getloadavg()],
+        'cpus': len(os.sched_getaffinity(0)),
+    }
+    write_figures(args.json, figures)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
