@@ -14,10 +14,14 @@ operator:
     engage_height: 0.06       # m above the target groove: correcting starts
     full_height: 0.02         # m: correcting fully
     integral_limit: 20.0      # N, of the integral term's share of the force
+    ease_from: 28.0           # N of belt tension (70 % of the 40 N limit): easing off from here
+    ease_gain: 0.0003         # m given way towards the other pulley per N above ease_from
+    lookahead: 0.012          # m along what works looked ahead of where the reference was
     rate_hz: 100.0            # push updates per second
     seed: 0                   # of the hand tremor
     stale_after: 0.1          # s without a correction: the robot is not following, let go
-    intention: seating        # seating (the task's motion round the real pulley) or offset
+    intention: correcting     # correcting (the path onto what works on the real board),
+                              # seating (the whole seating motion, paced) or offset
     topics:
       reference: /planner/path  # the path the controller follows (nav_msgs/Path)
     enabled: true             # false: hands off (an uncorrected run)

@@ -6,8 +6,10 @@ minus correction) and the path the controller follows (`topics.reference`, nav_m
 for its duration: the person keeps pace with it), and publishes the push on `/human/wrench`
 (WrenchStamped, base frame), which the simulator applies to the tool; what the person
 intends is published on `~/intended_correction` (Vector3Stamped) for evaluation. What they
-want (`intention`: `seating`, the task's seating motion round the real pulley, or
-`offset`, the path shifted onto the real pulley near it) and the person's dynamics are in
+want (`intention`: `correcting`, the path corrected onto what works on the real board,
+easing off when the belt's tension, read from `/sim/belt_state`, nears its limit;
+`seating`, the task's whole seating motion round the real pulley; or `offset`, the path
+shifted onto the real pulley near it) and the person's dynamics are in
 `operator_model.py`. It runs on the ROS clock, so in the
 simulator's fast mode (`use_sim_time`) it keeps sim time like everything else. It only
 pushes while the controller is following (a correction arrived within `stale_after`)
@@ -30,9 +32,15 @@ from belt_common.parameters import NodeParameters
 from belt_common.qos import LATCHED_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_QOS
 from belt_description.task_board import load_task_board
 from hybrid_controller.operator_config import NODE, PACKAGE, SETTINGS, build_config
-from hybrid_controller.operator_model import OffsetIntention, SeatingIntention, SimulatedOperator
+from hybrid_controller.operator_model import (
+    CorrectingIntention,
+    OffsetIntention,
+    SeatingIntention,
+    SimulatedOperator,
+)
 
 TRUTH_TOPIC = '/sim/truth'
+BELT_STATE_TOPIC = '/sim/belt_state'
 
 
 class OperatorNode(Node):
@@ -61,6 +69,10 @@ class OperatorNode(Node):
         self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
                                  self._on_correction, STATE_SUBSCRIBER_QOS)
         self.create_subscription(Path, config.reference_topic, self._on_reference, LATCHED_QOS)
+        # The belt's pull the person's hand feels: its tension (z of the sim's belt state).
+        self._tension = 0.0
+        self.create_subscription(Vector3Stamped, BELT_STATE_TOPIC, self._on_belt_state,
+                                 STATE_SUBSCRIBER_QOS)
         self.create_timer(1.0 / config.rate_hz, self._update)
         self.get_logger().info('waiting for the simulator truth on ' + TRUTH_TOPIC)
 
@@ -77,9 +89,13 @@ class OperatorNode(Node):
             self.get_logger().error(f'ignoring unusable truth: {error}')
             return
         base_offset = self.board.base_T_board[:3, :3] @ np.append(offset, 0.0)
-        if self.intention_kind == 'seating':
-            intention = SeatingIntention(self.board.with_target_offset(offset)
-                                         .base_seating_path())
+        true_board = self.board.with_target_offset(offset)
+        if self.intention_kind == 'correcting':
+            intention = CorrectingIntention(self._settings, true_board.base_seating_path(),
+                                            true_board.base_T_pulley(true_board.looped_on)[:3, 3],
+                                            true_board.base_T_board[:3, 2])
+        elif self.intention_kind == 'seating':
+            intention = SeatingIntention(true_board.base_seating_path())
         else:
             intention = OffsetIntention(self._settings, self.base_p_groove, base_offset)
         self.operator = SimulatedOperator(self._settings, intention,
@@ -93,6 +109,10 @@ class OperatorNode(Node):
             return
         stamps = [time_to_nanoseconds(pose.header.stamp) for pose in message.poses]
         self._reference_duration = max((stamps[-1] - stamps[0]) * 1e-9, 1e-3)
+
+    def _on_belt_state(self, message: Vector3Stamped) -> None:
+        if np.isfinite(message.vector.z):
+            self._tension = float(message.vector.z)
 
     def _on_tool(self, message: PoseStamped) -> None:
         p = message.pose.position
@@ -118,7 +138,8 @@ class OperatorNode(Node):
         progress = ((now - self._following_since) / self._reference_duration
                     if self._reference_duration else 0.0)
         reference = self._tool - self._correction
-        push, intended = self.operator.force(now, self._tool, reference, progress)
+        push, intended = self.operator.force(now, self._tool, reference, progress,
+                                             self._tension)
         stamp = self.get_clock().now().to_msg()
         wrench = WrenchStamped()
         wrench.header.stamp, wrench.header.frame_id = stamp, 'base_link'

@@ -10,7 +10,7 @@ from belt_description.config import ConfigError, Setting
 from hybrid_controller.operator_model import OperatorSettings
 
 PACKAGE, NODE = 'hybrid_controller', 'operator'
-INTENTIONS = ('seating', 'offset')
+INTENTIONS = ('correcting', 'seating', 'offset')
 # The person's dynamics (operator_model.OperatorSettings), one parameter each.
 PERSON: dict[str, Setting] = {
     'stiffness': Setting('float', 0.0, 1e4, 'N/m, how firmly the hand pulls the tool to where '
@@ -28,6 +28,12 @@ PERSON: dict[str, Setting] = {
                            read_only=True),
     'integral_limit': Setting('float', 0.0, 1e3, "N, of the integral term's share of the push",
                               read_only=True),
+    'ease_from': Setting('float', 0.0, 500.0, 'N of belt tension above which the person eases '
+                         'off (correcting intention)', read_only=True),
+    'ease_gain': Setting('float', 0.0, 0.01, 'm the person gives way towards the other pulley '
+                         'per N of tension above ease_from', read_only=True),
+    'lookahead': Setting('float', 0.001, 0.1, 'm along what works the person looks ahead of '
+                         'where the reference was (correcting intention)', read_only=True),
 }
 SETTINGS: dict[str, Setting] = {
     **PERSON,
@@ -35,9 +41,11 @@ SETTINGS: dict[str, Setting] = {
     'seed': Setting('int', 0, 2 ** 31 - 1, 'seed of the hand tremor', read_only=True),
     'stale_after': Setting('float', 0.01, 10.0, 's without a correction from the controller '
                            'after which the person lets go'),
-    'intention': Setting('str', description="what the person wants: 'seating' (the task's "
-                         "seating motion round the real pulley) or 'offset' (the path shifted "
-                         'onto the real pulley near it)', read_only=True, choices=INTENTIONS),
+    'intention': Setting('str', description="what the person wants: 'correcting' (the path "
+                         'corrected onto what works on the real board, easing off as the belt '
+                         "pulls), 'seating' (the task's whole seating motion round the real "
+                         "pulley, paced by the reference) or 'offset' (the path shifted onto "
+                         'the real pulley near it)', read_only=True, choices=INTENTIONS),
     'topics.reference': Setting('str', description='the path (nav_msgs/Path) the controller '
                                 'follows: its duration paces the seating intention',
                                 read_only=True),

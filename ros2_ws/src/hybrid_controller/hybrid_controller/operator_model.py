@@ -1,8 +1,12 @@
 """The simulated person who corrects an offline path by pushing the tool (pure: no rclpy).
 
-What the person wants (an *intention*; both see the cell as it really is, the simulator's
+What the person wants (an *intention*; all see the cell as it really is, the simulator's
 truth):
-- `SeatingIntention` (what the experiment uses): the person knows how a belt goes on. A
+- `CorrectingIntention` (what the experiment uses): the person knows what works on the true
+  board (the task's seating motion round the target pulley where it really is) and corrects
+  the robot's path onto it where it misses, by as little as it takes; they ease off when the
+  belt's pull rises towards its limit, as a hand would give way.
+- `SeatingIntention`: the person knows how a belt goes on. A
   point grip brings both strands over the pulley together, so they guide the gripper along
   the task's seating motion (`TaskBoard.seating_motion`: over the far side, swing to one
   side until that strand drops into the groove, back, the same on the other side, back to
@@ -44,10 +48,14 @@ class OperatorSettings:
     engage_height: float = 0.06     # m above the target groove: correcting starts
     full_height: float = 0.02       # m: correcting fully
     integral_limit: float = 20.0    # N, of the integral term's share of the force
+    ease_from: float = 28.0         # N of belt tension (70 % of the 40 N limit): easing off
+    ease_gain: float = 3e-4         # m nearer the other pulley per N above ease_from
+    lookahead: float = 0.012        # m along what works that they look ahead of where they were
 
     def __post_init__(self) -> None:
         for name in ('stiffness', 'integral_gain', 'damping', 'reaction_delay', 'force_limit',
-                     'noise_std', 'noise_bandwidth', 'integral_limit'):
+                     'noise_std', 'noise_bandwidth', 'integral_limit', 'ease_from', 'ease_gain',
+                     'lookahead'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'operator {name} must be finite and >= 0, got {value}')
@@ -71,7 +79,7 @@ class OffsetIntention:
         self.base_offset = np.asarray(base_offset, dtype=float)
 
     def correction(self, progress: float, base_p_tool: np.ndarray,
-                   base_p_reference: np.ndarray) -> np.ndarray:
+                   base_p_reference: np.ndarray, tension: float = 0.0) -> np.ndarray:
         settings = self.settings
         height = float(base_p_tool[2] - self.base_p_groove[2])
         weight = _smoothstep((settings.engage_height - height)
@@ -101,8 +109,62 @@ class SeatingIntention:
         return np.array([np.interp(s, self._arc, axis) for axis in self.base_path.T])
 
     def correction(self, progress: float, base_p_tool: np.ndarray,
-                   base_p_reference: np.ndarray) -> np.ndarray:
+                   base_p_reference: np.ndarray, tension: float = 0.0) -> np.ndarray:
         return self.point(progress / self.finish) - np.asarray(base_p_reference, dtype=float)
+
+
+class CorrectingIntention:
+    """What works on the true board, against where the robot's path goes.
+
+    `base_path` is the seating motion round the target pulley where it really is (base
+    frame, start to goal), what the person knows works. They follow the robot's reference
+    along it: of the points of that path from where they were to `lookahead` further on,
+    they take the one nearest the reference (so a swing out and back is followed out and
+    back, never short-cut), and want the tool there. Their correction is that point minus
+    the reference: nothing where the path already does what works, a few millimetres where
+    it misses. While the belt's tension (the pull their hand feels) is above `ease_from`,
+    they also give way towards the other pulley (`base_p_other`), `ease_gain` per newton
+    above it, in the plate plane: that shortens the belt's path and lowers its tension."""
+
+    SPACING = 0.0005  # m between the points the path is looked up at
+
+    def __init__(self, settings: OperatorSettings, base_path: np.ndarray,
+                 base_p_other: np.ndarray, base_normal: np.ndarray) -> None:
+        path = np.asarray(base_path, dtype=float)
+        if path.ndim != 2 or path.shape[1] != 3 or len(path) < 2 or not np.all(
+                np.isfinite(path)):
+            raise ValueError(f'the seating path must be finite (M >= 2, 3), got {path.shape}')
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0),
+                                                              axis=1))])
+        samples = np.arange(0.0, arc[-1] + self.SPACING, self.SPACING)
+        self.points = np.column_stack([np.interp(samples, arc, axis) for axis in path.T])
+        self.settings = settings
+        self.base_p_other = np.asarray(base_p_other, dtype=float)
+        normal = np.asarray(base_normal, dtype=float)
+        self.base_normal = normal / np.linalg.norm(normal)
+        self.index = 0  # where along what works the reference was last
+        self._window = max(1, int(round(settings.lookahead / self.SPACING)))
+
+    def point(self, base_p_reference: np.ndarray) -> np.ndarray:
+        """The point of what works the reference is at (and remember it)."""
+        window = self.points[self.index:self.index + self._window + 1]
+        self.index += int(np.argmin(np.linalg.norm(window - base_p_reference, axis=1)))
+        return self.points[self.index]
+
+    def ease(self, base_p_tool: np.ndarray, tension: float) -> np.ndarray:
+        """How far the person gives way to the belt's pull (m, base frame)."""
+        above = tension - self.settings.ease_from
+        if above <= 0.0:
+            return np.zeros(3)
+        towards = self.base_p_other - np.asarray(base_p_tool, dtype=float)
+        towards -= (towards @ self.base_normal) * self.base_normal  # in the plate plane
+        length = float(np.linalg.norm(towards))
+        return np.zeros(3) if length == 0.0 else self.settings.ease_gain * above * towards / length
+
+    def correction(self, progress: float, base_p_tool: np.ndarray,
+                   base_p_reference: np.ndarray, tension: float = 0.0) -> np.ndarray:
+        reference = np.asarray(base_p_reference, dtype=float)
+        return self.point(reference) - reference + self.ease(base_p_tool, tension)
 
 
 class SimulatedOperator:
@@ -122,9 +184,10 @@ class SimulatedOperator:
         self._last_tool: np.ndarray | None = None
 
     def force(self, t: float, base_p_tool: np.ndarray, base_p_reference: np.ndarray,
-              progress: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+              progress: float = 0.0, tension: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(push force, intended correction) at time t, from what the person sees now;
-        `progress`: how far along its duration the reference is (0 to 1)."""
+        `progress`: how far along its duration the reference is (0 to 1); `tension`: the
+        belt's pull they feel (N)."""
         settings = self.settings
         tool, reference = np.asarray(base_p_tool, float), np.asarray(base_p_reference, float)
         self._seen.append((t, tool, reference))
@@ -138,7 +201,7 @@ class SimulatedOperator:
         self._last_time, self._last_tool = t, tool
         # They react to the tool as they saw it, but know the pace of what they intend:
         # the intention is taken at the current progress, not the delayed one.
-        intended = self.intention.correction(progress, seen_tool, seen_reference)
+        intended = self.intention.correction(progress, seen_tool, seen_reference, tension)
         error = seen_reference + intended - seen_tool
         self._integral = np.clip(self._integral + settings.integral_gain * error * dt,
                                  -settings.integral_limit, settings.integral_limit)

@@ -6,6 +6,7 @@ import pytest
 
 from belt_description.task_board import load_task_board
 from hybrid_controller.operator_model import (
+    CorrectingIntention,
     OffsetIntention,
     OperatorSettings,
     SeatingIntention,
@@ -105,3 +106,32 @@ def test_the_seating_intention_leads_the_tool_round_the_real_pulley_at_the_refer
     off_path = [np.min(np.linalg.norm(dense - p, axis=1)) for p in tool_path[::10]]
     assert np.sqrt(np.mean(np.square(lags))) < 1e-2
     assert np.sqrt(np.mean(np.square(off_path))) < 2e-3
+
+
+def correcting(settings=OperatorSettings(noise_std=0.0)):
+    """What works: out to +y and back, then down; the other pulley 130 mm along -x."""
+    path = np.array([[0.80, 0.00, 0.07], [0.80, 0.02, 0.05], [0.80, 0.00, 0.04],
+                     [0.80, 0.00, 0.03]])
+    return CorrectingIntention(settings, path, np.array([0.67, 0.0, 0.03]),
+                               np.array([0.0, 0.0, 1.0])), path
+
+
+def test_the_correcting_person_wants_what_works_where_the_path_misses_it():
+    intention, path = correcting()
+    # A reference along what works, 2 mm off in x all the way: the correction is the 2 mm.
+    shift = np.array([0.002, 0.0, 0.0])
+    along = [path[0] + s * (path[1] - path[0]) for s in np.linspace(0, 1, 40)]
+    along += [path[1] + s * (path[2] - path[1]) for s in np.linspace(0, 1, 40)]
+    corrections = [intention.correction(0.0, p + shift, p + shift) for p in along]
+    assert np.allclose(corrections, -shift, atol=3e-4)
+    # Out and back through the same points: followed back, not short-cut to the end.
+    assert intention.points[intention.index] == pytest.approx(path[2], abs=1e-3)
+
+
+def test_the_correcting_person_eases_off_as_the_belt_pulls():
+    intention, path = correcting()
+    tool = path[0]
+    assert np.allclose(intention.ease(tool, tension=20.0), 0.0)  # below ease_from (28 N)
+    ease = intention.ease(tool, tension=38.0)                      # 10 N above it
+    assert np.linalg.norm(ease) == pytest.approx(10.0 * 3e-4)
+    assert ease[0] < 0.0 and abs(ease[2]) < 1e-12  # towards the other pulley, in the plane
