@@ -88,7 +88,10 @@ class RecorderNode(Node):
                 raise ValueError(f'parameter topics: {error}') from None
         self.queue_depth = self.get_parameter('queue_depth').value
         self._episode: EpisodeWriter | None = None
-        self._subscriptions = []
+        # Not `_subscriptions`: that is rclpy.Node's own list, the one its executor waits on.
+        # Replacing it took the time source's /clock subscription away, so with use_sim_time
+        # the node clock stayed at 0 (every log time 0) and no node-clock timer ever fired.
+        self._recorded_subscriptions = []
         self._unrecordable: dict[str, str] = {}  # topic -> why it cannot be recorded
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
@@ -154,7 +157,7 @@ class RecorderNode(Node):
                 self.get_logger().error(f'cannot record {topic} ({message_type}): {error}; '
                                         'recording the other topics')
                 continue
-            self._subscriptions.append(self.create_subscription(
+            self._recorded_subscriptions.append(self.create_subscription(
                 message_type_class, topic,
                 lambda data, info, topic=topic: episode.submit(
                     topic, self._receive_time(info), info['source_timestamp'], data),
@@ -187,9 +190,9 @@ class RecorderNode(Node):
         return response
 
     def _close(self):
-        for subscription in self._subscriptions:
+        for subscription in self._recorded_subscriptions:
             self.destroy_subscription(subscription)
-        self._subscriptions = []
+        self._recorded_subscriptions = []
         episode, self._episode = self._episode, None
         fields = self._episode_fields()
         episode.add_metadata('episode_end', {**fields, 'episode.stopped': _now_iso()})
