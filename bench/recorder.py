@@ -1,17 +1,28 @@
-"""Recorder throughput: six topics at 500 Hz for 60 s through the real `recorder` node.
+"""Recorder throughput and completeness through the real `recorder` node.
 
-The recorder runs as its own process (the installed executable), the six publishers in
-another (bench/rate_publisher.py), this script calls `~/start`/`~/stop` from a third. The
-baseline is rosbags' rosbag2 Writer (MCAP, zstd chunks) writing the very messages the
-recorder wrote, read back from its bag, in this same run.
+1. Six topics at 500 Hz for 60 s: the recorder runs as its own process (the installed
+   executable), the six publishers in another (bench/rate_publisher.py), this script calls
+   `~/start`/`~/stop` from a third. The baseline is rosbags' rosbag2 Writer (MCAP, zstd
+   chunks) writing the very messages the recorder wrote, read back from its bag, in this
+   same run.
+2. A lockstep episode: the sim in fast mode (belt off: its fastest pace) in lockstep with
+   the hybrid controller, the recorder on sim time with the experiment's topics, 60 s of
+   sim time (bench/lockstep_episode.py), optionally with `--load N` busy processes.
 
     python bench/recorder.py [--json PATH] [--duration 60] [--rate 500]
+        [--lockstep-duration 60] [--load 0]
 
 JSON keys: messages_expected (sent by the publishers), messages_written (read back from the
 bag with rosbags), dropped (expected - written), write_msgs_per_s (messages the recorder
 wrote per second of its writer thread's busy time: queue to BagWriter, chunk compression,
 flush and fsync), rosbags_writer_msgs_per_s (baseline, same messages, per CPU second of
-its thread too), mb_per_minute (bag size, 1e6 bytes per MB, per minute recorded).
+its thread too), mb_per_minute (bag size, 1e6 bytes per MB, per minute recorded);
+lockstep_expected / lockstep_written / lockstep_lost (every sim step between a sim-stamped
+topic's first and last message, read back with rosbags, plus the controller's messages by
+its publisher's count), lockstep_sim_s, lockstep_real_time_factor, lockstep_recorder_waits
+and lockstep_recorder_wait_s (how often and how long the sim waited for the recorder),
+lockstep_recorder_cpu (share of one core), lockstep_load (load average before, after, and
+the busy processes added), lockstep_complete (the recorder's own verdict).
 """
 
 from __future__ import annotations
@@ -19,7 +30,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
 import tempfile
@@ -33,6 +43,7 @@ from rosbags.typesys import Stores, get_typestore
 from std_srvs.srv import Trigger
 
 from belt_description.process_graph import NodeProcess
+from lockstep_episode import cpu_seconds, lockstep_figures, record_episode
 
 HERE = Path(__file__).resolve().parent
 
@@ -46,11 +57,6 @@ def call(node, name: str, timeout: float = 30.0) -> Trigger.Response:
     if not future.done():
         raise RuntimeError(f'{name} did not answer')
     return future.result()
-
-
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def rosbags_baseline(bag: Path, scratch: Path) -> tuple[int, float]:
@@ -102,7 +108,7 @@ def run(duration: float, rate: float, scratch: Path) -> dict:
         recorder.stop()
     if not stopped.success:
         raise RuntimeError(stopped.message)
-    busy = float(re.search(r'writer busy ([0-9.]+) s', stopped.message).group(1))
+    busy = json.loads(stopped.message)['writer_busy_s']
     bag = next((scratch / 'bags').iterdir())
     with Reader(bag) as reader:
         written = sum(1 for _ in reader.messages())
@@ -125,20 +131,48 @@ def run(duration: float, rate: float, scratch: Path) -> dict:
     return result
 
 
+def run_lockstep(seconds: float, load: int, scratch: Path) -> dict:
+    episode = record_episode(scratch / 'lockstep', seconds, load=load)
+    figures = lockstep_figures(episode)
+    result = {key: figures[key] for key in ('lockstep_expected', 'lockstep_written',
+                                            'lockstep_lost')}
+    result.update({
+        'lockstep_sim_s': round(episode.sim_seconds, 3),
+        'lockstep_real_time_factor': round(episode.real_time_factor, 3),
+        'lockstep_recorder_waits': episode.sim_metrics['recorder_waits'],
+        'lockstep_recorder_wait_s': episode.sim_metrics['recorder_wait_s'],
+        'lockstep_recorder_cpu': round(episode.recorder_cpu_s / episode.wall_seconds, 3),
+        'lockstep_load': {'before': round(episode.load_before, 2),
+                          'after': round(episode.load_after, 2), 'busy_processes': load},
+        'lockstep_complete': episode.report['complete'],
+    })
+    print(f"[bench] lockstep: {result}; recorder answer: expected {episode.report['expected']}"
+          f", received {episode.report['received']}, lost {episode.report['lost']}; "
+          f"per topic {json.dumps(figures['steps'])}", file=sys.stderr)
+    return result
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', type=Path, default=None, help='write the figures here')
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--rate', type=float, default=500.0)
+    parser.add_argument('--lockstep-duration', type=float, default=60.0,
+                        help='sim seconds of the lockstep episode (0: skip it)')
+    parser.add_argument('--load', type=int, default=0,
+                        help='busy processes competing with the lockstep episode')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix='recorder_bench_') as scratch:
         result = run(args.duration, args.rate, Path(scratch))
+        if args.lockstep_duration > 0:
+            result.update(run_lockstep(args.lockstep_duration, args.load, Path(scratch)))
     text = json.dumps(result, indent=2)
     print(text)
     if args.json is not None:
         args.json.write_text(text + '\n')
     ok = result['dropped'] == 0 and \
-        result['write_msgs_per_s'] >= 0.5 * result['rosbags_writer_msgs_per_s']
+        result['write_msgs_per_s'] >= 0.5 * result['rosbags_writer_msgs_per_s'] and \
+        result.get('lockstep_lost', 0) == 0
     return 0 if ok else 1
 
 

@@ -129,7 +129,10 @@ def test_every_message_reads_back_through_rosbags_and_mcap_with_jazzy_metadata(r
     bag, sent = recorded['bag'], recorded['sent']['sent_per_topic']
     assert sent == 1000
     expected = {topic: sent for topic in SIX_TOPICS} | {'/planner/path': 1}
-    assert 'dropped 0' in recorded['stopped']
+    report = json.loads(recorded['stopped'])
+    assert report['complete'] and report['lost'] == report['dropped'] == 0, report
+    assert {t: e['expected'] for t, e in report['topics'].items()} == expected
+    assert report['log_time']['clock'] == 'system'
 
     by_rosbags = {}
     with Reader(bag) as reader:
@@ -289,7 +292,9 @@ def test_unwritable_or_full_output_is_a_clear_error_and_the_node_stays_up(tmp_pa
         publish_robot(3.0, topics=SIX_TOPICS)  # about 450 kB: past the limit
         stopped = trigger(node, '/recorder_full/stop')
         assert not stopped.success
-        assert 'File too large' in stopped.message and 'dropped' in stopped.message
+        report = json.loads(stopped.message)
+        assert 'File too large' in report['error'] and report['dropped'] > 0
+        assert not report['complete']
         assert recorder.poll() is None  # still up
         assert trigger(node, '/recorder_full/stop').message == 'no episode is being recorded'
     finally:

@@ -94,11 +94,17 @@ def plan_playback(bag: Bag, *, topics: list[str] | None, start_offset: float, ra
                   publish_clock: bool) -> PlaybackPlan:
     """Select messages by topic and start offset (s after the bag's first message).
 
-    Raises ValueError naming the bag for unknown topics, a bad rate or an offset past the
-    end. With `publish_clock`, a recorded /clock is left out (the player publishes its own).
+    Raises ValueError naming the bag for unknown topics, a bad rate, an offset past the
+    end, or log times that are all equal. With `publish_clock`, a recorded /clock is left
+    out (the player publishes its own).
     """
     if not rate > 0.0:
         raise ValueError(f'rate must be > 0 (got {rate})')
+    if bag.message_count > 1 and bag.start_ns == bag.end_ns:
+        raise ValueError(
+            f'bag {bag.path}: all {bag.message_count} messages have the same log time '
+            f'({bag.start_ns} ns), so it holds no pace to replay them at (a recorder on '
+            f'use_sim_time whose clock never ran wrote it); refusing to play it in one burst')
     if start_offset < 0.0:
         raise ValueError(f'start_offset must be >= 0 s (got {start_offset})')
     available = set(bag.topics)

@@ -1,16 +1,24 @@
-"""Node `recorder`: records configured topics into rosbag2 MCAP episodes.
+"""Node `recorder`: records configured topics into rosbag2 MCAP episodes, every message.
 
-`~/start` (std_srvs/Trigger) opens a new episode bag `output_dir/episode_<time>` and
-subscribes, as raw CDR (nothing is deserialised), to every configured topic that has a
-publisher, with QoS adapted to the publishers as `ros2 bag record` does (reliable only if
-every publisher is, transient-local only if every publisher is) and a deep queue; topics
-that gain a publisher later are picked up by a rescan every 0.5 s. `~/stop` closes the
-bag and reports, per topic, the messages received and written.
+`~/start` (std_srvs/Trigger) opens a new episode bag `output_dir/episode_<time>`, subscribes,
+as raw CDR (nothing is deserialised), to every configured topic that has a publisher, with
+QoS adapted to the publishers as `ros2 bag record` does (reliable only if every publisher
+is, transient-local only if every publisher is) and a deep queue, and answers once every
+subscription has matched its publishers (at most `match_timeout` s); topics that gain a
+publisher later are picked up by a rescan every 0.5 s. The messages are taken out of DDS by
+an intake thread of the recorder's own (`intake.py`: the executor was too slow), written by
+a writer thread (`EpisodeWriter`) that flushes a complete chunk every `flush_period` s, so a
+crash loses at most that much. `~/stop` takes what had arrived by then, closes the bag and
+answers a JSON object (`episode_check.episode_report`): per topic the messages expected
+(the publisher's count, from DDS sequence numbers), received, written and lost, and whether
+the episode is `complete`.
 
-Log time is the receive time on the node clock: the middleware's reception stamp on system
-time, the node clock when the executor hands the message over with `use_sim_time:=true`
-(sim time from /clock); publish time is the sender's source timestamp. Writing happens on a writer thread (`EpisodeWriter`) that
-flushes a complete chunk every `flush_period` s, so a crash loses at most that much.
+Log time: with `use_sim_time:=true` the sim time of the newest /clock received before the
+message (the sim time at reception), else the middleware's reception stamp (system time);
+publish time is the sender's source timestamp. With sim time the recorder also publishes
+its progress on `~/progress` (rosgraph_msgs/Clock: the newest /clock taken), which a sim in
+fast mode waits for, so a recorder that falls behind slows the lockstep instead of losing
+messages (docs/SIM_BRIDGE.md); at the stop it releases the sim.
 
 Episode metadata are the parameters `episode.path_id`, `episode.operator`, `episode.seed`,
 `episode.outcome`, `episode.notes`: read at start (written at once as the MCAP metadata
@@ -20,26 +28,34 @@ record `episode`, so even a crashed episode keeps them) and again at stop (recor
 
 from __future__ import annotations
 
+import json
+import time
 from datetime import datetime
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.validate_full_topic_name import validate_full_topic_name
+from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from belt_description.bags import BagError, qos_profiles_yaml
-from belt_description.ros_helpers import message_class, run_node
+from belt_description.ros_helpers import COMMAND_QOS, message_class, run_node
 
+from demo_recorder.episode_check import describe_report, episode_report
 from demo_recorder.episode_writer import EpisodeWriter
+from demo_recorder.intake import CLOCK_TOPIC, Intake
 
 DEFAULT_TOPICS = ['/joint_states', '/force_torque_sensor_broadcaster/wrench',
                   '/hybrid_controller/tool_pose', '/planner/path', '/planner/trajectory',
                   '/hybrid_controller/correction', '/human/wrench', '/clock']
 EPISODE_FIELDS = {'path_id': '', 'operator': '', 'seed': -1, 'outcome': '', 'notes': ''}
 RESCAN_PERIOD = 0.5  # s between looks for new publishers during an episode
+DRAIN_TIMEOUT = 10.0  # s a stop may take to take what had arrived (a queue_depth at most)
 
 
 def subscription_qos(publisher_profiles: list, depth: int) -> QoSProfile:
@@ -77,6 +93,17 @@ class RecorderNode(Node):
         self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
             description='subscription queue depth per topic (2 s at 500 Hz)', read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
+        self.declare_parameter('max_queued', 100000, ParameterDescriptor(
+            description='messages that may wait for the writer before the intake stops '
+                        'taking (and a fast-mode sim waits)',
+            integer_range=[IntegerRange(from_value=100, to_value=10000000, step=1)]))
+        self.declare_parameter('match_timeout', 2.0, ParameterDescriptor(
+            description='s ~/start waits for the subscriptions to match their publishers',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)]))
+        self.declare_parameter('test.writer_stall', 0.0, ParameterDescriptor(
+            description='TEST ONLY: s the writer thread sleeps before writing each flush '
+                        "period's messages (a slow disk), to load the recorder in tests",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)]))
         for name, default in EPISODE_FIELDS.items():
             self.declare_parameter(f'episode.{name}', default, ParameterDescriptor(
                 description=f'episode metadata {name!r}, read at start and at stop'
@@ -88,16 +115,18 @@ class RecorderNode(Node):
                 raise ValueError(f'parameter topics: {error}') from None
         self.queue_depth = self.get_parameter('queue_depth').value
         self._episode: EpisodeWriter | None = None
-        # Not `_subscriptions`: that is rclpy.Node's own list, the one its executor waits on.
-        # Replacing it took the time source's /clock subscription away, so with use_sim_time
-        # the node clock stayed at 0 (every log time 0) and no node-clock timer ever fired.
-        self._recorded_subscriptions = []
+        self._intake: Intake | None = None
         self._unrecordable: dict[str, str] = {}  # topic -> why it cannot be recorded
+        self._lost_reported = 0
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_timer(RESCAN_PERIOD, self._subscribe_available)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self.progress_publisher = self.create_publisher(Clock, '~/progress', COMMAND_QOS)
+        # On the steady clock: publishers are looked for and losses reported even while a
+        # simulation (the node clock with use_sim_time) is paused.
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(RESCAN_PERIOD, self._subscribe_available, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
 
     def _episode_fields(self) -> dict[str, str]:
         fields = {f'episode.{name}': self.get_parameter(f'episode.{name}').value
@@ -115,20 +144,43 @@ class RecorderNode(Node):
             output_dir.mkdir(parents=True, exist_ok=True)
             bag_path = episode_directory(output_dir)
             episode = EpisodeWriter(bag_path, flush_period=self.get_parameter(
-                'flush_period').value, custom_metadata=fields, on_error=self._on_write_error)
+                'flush_period').value, custom_metadata=fields, on_error=self._on_write_error,
+                test_stall=self.get_parameter('test.writer_stall').value)
             episode.add_metadata('episode', {**fields, 'episode.started': _now_iso()})
         except (OSError, BagError) as error:
             response.message = f'cannot record into {output_dir}: {error}'
             self.get_logger().error(response.message)
             return response
+        clock = self.get_clock()
+        sim_time = bool(self.get_parameter('use_sim_time').value)
         self._episode = episode
+        self._intake = Intake(self, episode, sim_start_ns=clock.now().nanoseconds
+                              if sim_time else None,
+                              max_queued=self.get_parameter('max_queued').value,
+                              progress_publisher=self.progress_publisher)
         self._unrecordable = {}
+        self._lost_reported = 0
+        deadline = time.monotonic() + self.get_parameter('match_timeout').value
+        if sim_time:
+            # /clock first, and its first message taken before anything else is subscribed:
+            # every recorded message then arrives after a /clock that tells its sim time.
+            self._subscribe_available(only=CLOCK_TOPIC)
+            while self._intake.sim_clock.newest_ns is None and time.monotonic() < deadline:
+                time.sleep(0.005)
         self._subscribe_available()
+        while self._intake.unmatched() and time.monotonic() < deadline:
+            time.sleep(0.01)  # the episode begins once DDS delivers every publisher's data
+        unmatched = self._intake.unmatched()
         missing = [topic for topic in self.get_parameter('topics').value
                    if not episode.has_topic(topic)]
         response.success = True
         response.message = (f'recording {sorted(episode.received)} into {bag_path}'
-                            + (f'; waiting for publishers on {missing}' if missing else ''))
+                            + (f'; waiting for publishers on {missing}' if missing else '')
+                            + (f'; not yet matched: {unmatched}' if unmatched else '')
+                            + ('; no /clock yet: messages before the first get the node '
+                               "clock's time"
+                               if sim_time and self._intake.sim_clock.newest_ns is None
+                               else ''))
         self.get_logger().info(response.message)
         return response
 
@@ -136,81 +188,97 @@ class RecorderNode(Node):
         self.get_logger().error(f'{error}; the episode keeps what was flushed, stop it and '
                                 'check the output directory')
 
-    def _subscribe_available(self) -> None:
-        """Subscribe to configured topics that have gained a publisher since the last scan."""
-        episode = self._episode
+    def _subscribe_available(self, only: str | None = None) -> None:
+        """Subscribe to configured topics that have gained a publisher since the last scan
+        (and, with sim time, to /clock for the time even if it is not recorded)."""
+        episode, intake = self._episode, self._intake
         if episode is None:
             return
         advertised = dict(self.get_topic_names_and_types())
-        for topic in self.get_parameter('topics').value:
-            if episode.has_topic(topic) or topic in self._unrecordable \
-                    or not advertised.get(topic):
+        topics = list(self.get_parameter('topics').value)
+        stamping_only = intake.sim_clock is not None and CLOCK_TOPIC not in topics
+        for topic in topics + ([CLOCK_TOPIC] if stamping_only else []):
+            if only is not None and topic != only:
                 continue
+            if intake.has_topic(topic):
+                intake.saw_publishers(topic, self.count_publishers(topic))
+                continue
+            if topic in self._unrecordable or not advertised.get(topic):
+                continue
+            record = not (stamping_only and topic == CLOCK_TOPIC)
             message_type = advertised[topic][0]
             publishers = [info.qos_profile for info in
                           self.get_publishers_info_by_topic(topic)]
             try:
                 message_type_class = message_class(message_type)
-                episode.add_topic(topic, message_type, qos_profiles_yaml(publishers))
+                if record:
+                    episode.add_topic(topic, message_type, qos_profiles_yaml(publishers))
             except (ImportError, AttributeError, BagError) as error:
                 self._unrecordable[topic] = str(error)
                 self.get_logger().error(f'cannot record {topic} ({message_type}): {error}; '
                                         'recording the other topics')
                 continue
-            self._recorded_subscriptions.append(self.create_subscription(
-                message_type_class, topic,
-                lambda data, info, topic=topic: episode.submit(
-                    topic, self._receive_time(info), info['source_timestamp'], data),
-                subscription_qos(publishers, self.queue_depth), raw=True))
-            self.get_logger().info(f'recording {topic} ({message_type})')
-
-    def _receive_time(self, info: dict) -> int:
-        """Log time of a message: when it arrived, on the node clock.
-
-        On system time that is the middleware's reception stamp (taken when DDS received
-        the sample, so executor latency does not blur the recorded timing); on sim time it
-        is the node clock when the executor hands the message over, as rosbag2 records.
-        """
-        clock = self.get_clock()
-        if not clock.ros_time_is_active and info.get('received_timestamp'):
-            return info['received_timestamp']
-        return clock.now().nanoseconds
+            intake.add(topic, message_type_class, subscription_qos(publishers, self.queue_depth),
+                       len(publishers), record=record)
+            self.get_logger().info(f'recording {topic} ({message_type})' if record else
+                                   f'taking {topic} for the sim time (not recorded)')
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response):
         if self._episode is None:
             response.message = 'no episode is being recorded'
             return response
-        summary = self._close()
-        response.success = summary.error is None
-        response.message = summary.describe()
-        if summary.error:
-            self.get_logger().error(response.message)
-        else:
-            self.get_logger().info(response.message)
+        report = self._close()
+        response.success = report['error'] is None
+        response.message = json.dumps(report)
+        log = self.get_logger().info if report['complete'] else self.get_logger().error
+        log(describe_report(report))
         return response
 
-    def _close(self):
-        for subscription in self._recorded_subscriptions:
-            self.destroy_subscription(subscription)
-        self._recorded_subscriptions = []
+    def _close(self) -> dict:
+        intake, self._intake = self._intake, None
+        drained = intake.finish(DRAIN_TIMEOUT)
         episode, self._episode = self._episode, None
         fields = self._episode_fields()
         episode.add_metadata('episode_end', {**fields, 'episode.stopped': _now_iso()})
         episode.set_custom_data(fields)
-        return episode.close()
+        summary = episode.close()
+        information = summary.metadata
+        start_ns = information['starting_time']['nanoseconds_since_epoch']
+        return episode_report(
+            bag=str(summary.bag), accounts=intake.accounts, written=summary.written,
+            error=summary.error, write_seconds=summary.write_seconds,
+            log_clock='sim' if intake.sim_clock is not None else 'system',
+            start_ns=start_ns if information['message_count'] else None,
+            end_ns=start_ns + information['duration']['nanoseconds']
+            if information['message_count'] else None,
+            drained=drained, waiting_for=[t for t in self.get_parameter('topics').value
+                                          if t not in intake.accounts])
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name='recorder', hardware_id='demo_recorder')
-        episode = self._episode
-        if episode is None:
+        episode, intake = self._episode, self._intake
+        if episode is None or intake is None:
             status.level, status.message = DiagnosticStatus.OK, 'idle'
         else:
             written = episode.written
-            status.level = DiagnosticStatus.ERROR if episode.error else DiagnosticStatus.OK
-            status.message = episode.error or f'recording into {episode.bag_path}'
-            status.values = [KeyValue(key=f'{topic} received/written',
-                                      value=f'{count}/{written.get(topic, 0)}')
-                             for topic, count in episode.received.items()]
+            accounts = dict(intake.accounts)
+            lost = {topic: account.lost for topic, account in accounts.items()
+                    if account.lost}
+            status.level = (DiagnosticStatus.ERROR if episode.error else
+                            DiagnosticStatus.WARN if lost else DiagnosticStatus.OK)
+            status.message = episode.error or (
+                f'LOST {sum(lost.values())} messages {lost} recording into {episode.bag_path}'
+                if lost else f'recording into {episode.bag_path}')
+            status.values = [KeyValue(key=f'{topic} expected/received/written/lost',
+                                      value=f'{account.expected}/{account.received}/'
+                                            f'{written.get(topic, 0)}/{account.lost}')
+                             for topic, account in accounts.items()]
+            status.values.append(KeyValue(key='queued for the writer',
+                                          value=str(episode.queued)))
+            if sum(lost.values()) > self._lost_reported:
+                self._lost_reported = sum(lost.values())
+                self.get_logger().warn(f'messages lost on their way to the recorder: {lost} '
+                                       '(the recorder or its machine is too slow)')
         message = DiagnosticArray(status=[status])
         message.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(message)

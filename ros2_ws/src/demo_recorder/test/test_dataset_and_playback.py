@@ -7,13 +7,17 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from belt_description.bags import BagWriter
 from demo_recorder.bag_reader import read_bag
 from demo_recorder.dataset import DatasetError, episode_arrays, export_dataset, load_episode
 from demo_recorder.export_dataset import main as export_main
 from demo_recorder.playback import REPLAY_HISTORY_DEPTH, offer_qos, plan_playback
 
-from episode_bags import (LATCHED_QOS, QOS, START_NS, correction, episode_bag,  # noqa: F401
-                          tool_position, tool_yaw)
+from episode_bags import (LATCHED_QOS, QOS, START_NS, T, correction, episode_bag,  # noqa: F401
+                          serialize, tool_position, tool_yaw)
+
+CLOCK_CDR = serialize(T['rosgraph_msgs/msg/Clock'](T['builtin_interfaces/msg/Time'](0, 0)),
+                      'rosgraph_msgs/msg/Clock')
 
 
 def test_episode_arrays_are_aligned_on_the_overlap_grid(episode_bag):
@@ -100,3 +104,14 @@ def test_playback_plan_selects_topics_offsets_and_scales_time(episode_bag):
     with pytest.raises(ValueError, match='rate'):
         plan_playback(bag, topics=None, start_offset=0, rate=0.0, publish_clock=False)
     assert math.isclose(everything.duration_ns * 1e-9, 1.998 + 80e-6, abs_tol=1e-3)
+
+
+def test_a_bag_whose_log_times_are_all_equal_is_refused_not_played_in_a_burst(tmp_path):
+    frozen = tmp_path / 'frozen'
+    with BagWriter(frozen) as writer:  # what a recorder whose sim clock never ran wrote
+        writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', QOS)
+        for _ in range(3):
+            writer.write('/clock', 0, CLOCK_CDR, 1_700_000_000_000_000_000)
+    with pytest.raises(ValueError, match=r'all 3 messages have the same log time \(0 ns\)'):
+        plan_playback(read_bag(frozen), topics=None, start_offset=0, rate=1.0,
+                      publish_clock=False)

@@ -68,3 +68,19 @@ def test_a_bad_stamp_is_a_reported_error_and_what_came_before_stays_readable(tmp
     assert summary.written == {'/clock': 10} and summary.dropped == {'/clock': 2}
     with Reader(tmp_path / 'ep') as reader:  # closed cleanly: the chunk holds no broken record
         assert [t for _, t, _ in reader.messages()] == [1_000 + k for k in range(10)]
+
+
+def test_what_waits_for_a_stalled_writer_is_counted_and_all_of_it_is_written(tmp_path):
+    # TEST ONLY stall: the writer sleeps 0.3 s before each period's batch (a slow disk).
+    episode = EpisodeWriter(tmp_path / 'ep', flush_period=FLUSH_PERIOD, test_stall=0.3)
+    episode.add_topic('/clock', 'rosgraph_msgs/msg/Clock', '')
+    episode.submit_many([('/clock', 1_000 + k, CLOCK, 1_000 + k) for k in range(500)])
+    assert episode.queued == 500  # the writer is still asleep
+    time.sleep(0.3 + 6 * FLUSH_PERIOD)
+    assert episode.queued == 0 and episode.written == {'/clock': 500}
+    episode.submit_many([('/clock', 2_000 + k, CLOCK, 2_000 + k) for k in range(10)])
+    summary = episode.close()  # the last batch is written without the stall
+    assert summary.written == summary.received == {'/clock': 510}
+    assert summary.metadata['message_count'] == 510
+    assert summary.metadata['starting_time']['nanoseconds_since_epoch'] == 1_000
+    assert summary.metadata['duration']['nanoseconds'] == 2_009 - 1_000

@@ -9,7 +9,10 @@ Speaks the UR driver's interface (`/joint_states`, `/force_torque_sensor_broadca
   the state of step k (on /clock, /joint_states, the wrench and the belt state), the sim
   waits up to `lockstep_timeout` for a command; the first one to arrive is applied at step
   k+1. When none comes in time it steps on with the last command and counts a miss. With no
-  publisher on the command topic at all it free-runs without waiting.
+  publisher on the command topic at all it free-runs without waiting. A recorder that
+  reports its progress (`recorder_progress_topic`) is waited for too, when it is more than
+  `recorder_window` of sim time behind (`recorder_hold.py`): it slows the lockstep down
+  instead of losing messages.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from belt_description.messages import matrix_to_pose
 from belt_description.ros_helpers import (COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS,
                                           run_node)
+from sim_bridge.recorder_hold import RecorderHold
 from sim_bridge.truth import Randomisation, nominal_truth, sample_truth
 from sim_bridge.world import SensorNoise, SimWorld
 
@@ -103,6 +107,18 @@ class SimNode(Node):
         declare('lockstep_timeout', 0.05, ParameterDescriptor(
             description='fast mode: wall seconds to wait for a command after each state',
             floating_point_range=_float_range(0.0001, 10.0)))
+        declare('recorder_progress_topic', '/recorder/progress', ParameterDescriptor(
+            description="fast mode: a recorder's progress (rosgraph_msgs/Clock, the newest "
+                        "sim time it has taken) to wait for; '' waits for none",
+            read_only=True))
+        declare('recorder_window', 0.5, ParameterDescriptor(
+            description='fast mode: sim seconds a recorder may lag before the sim waits for '
+                        'it (then until it is within half of that)', read_only=True,
+            floating_point_range=_float_range(0.01, 10.0)))
+        declare('recorder_timeout', 2.0, ParameterDescriptor(
+            description='fast mode: wall seconds without a progress report after which a '
+                        'recorder is no longer waited for (it died)', read_only=True,
+            floating_point_range=_float_range(0.1, 60.0)))
         declare('force_noise', SensorNoise.force, ParameterDescriptor(
             description='wrist sensor force noise, standard deviation (N)', read_only=True,
             floating_point_range=_float_range(0.0, 50.0)))
@@ -152,6 +168,14 @@ class SimNode(Node):
                                  COMMAND_QOS)
         self.create_subscription(WrenchStamped, HUMAN_WRENCH_TOPIC, self._on_human_wrench,
                                  COMMAND_QOS)
+        self._recorder_hold = RecorderHold(
+            int(round(self.get_parameter('recorder_window').value * 1e9)),
+            self.get_parameter('recorder_timeout').value)
+        progress_topic = self.get_parameter('recorder_progress_topic').value
+        if progress_topic and self.time_mode == 'fast':
+            self.create_subscription(
+                Clock, progress_topic, lambda message: self._recorder_hold.report(
+                    message.clock.sec * 1_000_000_000 + message.clock.nanosec), COMMAND_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/evaluate', self._on_evaluate)
         self.create_service(SetBool, '~/grasp', self._on_grasp)
@@ -269,6 +293,7 @@ class SimNode(Node):
                 self._human = None
             self._stats['resets'] += 1
             self._stats['lockstep_misses'] = 0
+            self._recorder_hold.reset_statistics()
             self._hold_for_command = self.time_mode == 'fast'
             self._controller_present = self.count_publishers(COMMAND_TOPIC) > 0
             # The reset state gets a time of its own: one step on from the last state.
@@ -286,6 +311,7 @@ class SimNode(Node):
         with self._world_lock:
             metrics = self.world.evaluate(self._cached['tension_limit'])
         metrics['lockstep_misses'] = self._stats['lockstep_misses']
+        metrics.update(self._recorder_statistics())
         metrics['time_mode'] = self.time_mode
         response.success = bool(metrics['success'])
         response.message = json.dumps(metrics)
@@ -341,6 +367,9 @@ class SimNode(Node):
                     self._hold_for_command = False
             elif fast:
                 self._lockstep()
+                # Before the next step: a recorder too far behind is waited for.
+                next_step_ns = int(round((self._total_steps + 1) * period * 1e9))
+                self._recorder_hold.wait(next_step_ns, self._stop)
             else:
                 next_tick += period
                 delay = next_tick - time.monotonic()
@@ -468,11 +497,14 @@ class SimNode(Node):
                   'real_time_factor': f'{self._real_time_factor:.2f}',
                   'controller_in_lockstep': str(self._controller_present),
                   'belt_tension_n': f'{tension:.3f}', 'holding_belt': str(holding),
-                  **{name: str(value) for name, value in self._stats.items()}}
+                  **{name: str(value) for name, value in self._stats.items()},
+                  **{name: str(value) for name, value in self._recorder_statistics().items()}}
         level = DiagnosticStatus.OK
         message = 'running'
         if self._stats['lockstep_misses']:
             level, message = DiagnosticStatus.WARN, 'commands missed the lockstep'
+        if self._recorder_hold.timeouts:
+            level, message = DiagnosticStatus.WARN, 'a recorder stopped reporting its progress'
         status = DiagnosticStatus(level=level, name='sim: physics', message=message,
                                   hardware_id='pybullet',
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
@@ -480,9 +512,16 @@ class SimNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(array)
 
+    def _recorder_statistics(self) -> dict:
+        hold = self._recorder_hold
+        return {'recorder_waits': hold.waits, 'recorder_wait_s': round(hold.waited_s, 4),
+                'recorder_longest_wait_s': round(hold.longest_s, 4),
+                'recorder_timeouts': hold.timeouts}
+
     def destroy_node(self) -> None:
         self._stop.set()
         self._command_arrived.set()
+        self._recorder_hold.wake()
         self._thread.join(timeout=2.0)
         self.world.close()
         super().destroy_node()
