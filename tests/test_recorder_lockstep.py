@@ -10,7 +10,6 @@ rosbags and with the mcap library.
 """
 
 import json
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -23,6 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -133,21 +133,29 @@ def test_a_lockstep_bag_replays_every_message_at_the_recorded_pace(episode, tmp_
 
 
 def test_in_real_time_a_loss_is_counted_and_reported_never_silent(tmp_path):
-    """The recorder process frozen (SIGSTOP) 3 s while the sim publishes in real time: more
-    than a publisher's history (1000) goes by, and the loss is in the stop answer and on
+    """In real time the sim does not wait: a recorder whose writer stalls 2 s before every
+    flush, with 100 messages allowed to wait for it, stops taking, its subscription queues
+    (200 here) overflow and DDS replaces the oldest samples without telling anyone (the
+    silent kind of loss). The sequence numbers show it, in the stop answer and on
     /diagnostics."""
     sim = NodeProcess('sim_bridge', 'sim', {'time_mode': 'real_time', 'with_belt': False},
                       log_path=tmp_path / 'sim.log').start()
     recorder = NodeProcess('demo_recorder', 'recorder', {
-        'output_dir': str(tmp_path / 'bags'), 'topics': '[/joint_states,/clock]'},
+        'output_dir': str(tmp_path / 'bags'), 'topics': '[/joint_states,/clock]',
+        'queue_depth': 200, 'max_queued': 100, 'test.writer_stall': 2.0},
         log_path=tmp_path / 'recorder.log').start()
     rclpy.init()
     node = rclpy.create_node('loss_observer')
-    statuses, seen = [], []  # seen: every joint state's stamp, as a second subscriber got it
+    statuses, seen = [], {}  # seen: DDS sequence number -> stamp, as a second subscriber got
     node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
         s for s in m.status if s.name == 'recorder'), 10)
-    node.create_subscription(JointState, '/joint_states', lambda m: seen.append(
-        m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), RELIABLE_DEEP)
+
+    def on_joint_state(data, info):
+        stamp = deserialize_message(data, JointState).header.stamp
+        seen[info['publication_sequence_number']] = stamp.sec * 10**9 + stamp.nanosec
+
+    node.create_subscription(JointState, '/joint_states', on_joint_state, RELIABLE_DEEP,
+                             raw=True)
 
     def trigger(name):
         client = node.create_client(Trigger, name)
@@ -159,10 +167,6 @@ def test_in_real_time_a_loss_is_counted_and_reported_never_silent(tmp_path):
     try:
         assert wait_until(lambda: node.count_publishers('/joint_states') > 0, 30.0, node)
         assert trigger('/recorder/start').success
-        wait_until(lambda: False, 1.0, node)
-        recorder.process.send_signal(signal.SIGSTOP)
-        wait_until(lambda: False, 3.0, node)
-        recorder.process.send_signal(signal.SIGCONT)
         assert wait_until(lambda: any(s.level == s.WARN and 'LOST' in s.message
                                       for s in statuses), 15.0, node), \
             [s.message for s in statuses]
@@ -175,20 +179,26 @@ def test_in_real_time_a_loss_is_counted_and_reported_never_silent(tmp_path):
     assert stopped.success  # the bag is written; what it lacks is in the answer
     report = json.loads(stopped.message)
     assert not report['complete'] and report['log_time']['clock'] == 'system'
+    assert report['lost'] > 0, report
     for topic in ('/joint_states', '/clock'):
         entry = report['topics'][topic]
-        assert entry['lost'] > 0 and entry['lost'] == entry['expected'] - entry['received']
+        assert entry['lost'] == entry['expected'] - entry['received'], report
         assert entry['written'] == entry['received']
-    # The bag itself lacks what the answer says: the joint states the test's own subscriber
-    # got over the episode and the bag does not hold.
+    # The bag itself lacks what the answer says. The second subscriber's sequence numbers
+    # tell which joint states were published over the bag's span; the ones it got and the
+    # bag lacks are provably lost, and the answer's count is between those and those plus
+    # the ones the second subscriber missed itself (it shares the loaded machine).
     with open(next(Path(report['bag']).glob('*.mcap')), 'rb') as stream:
         in_bag = {
             decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec
             for _, channel, _, decoded in make_reader(
                 stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
             if channel.topic == '/joint_states'}
-    episode = {stamp for stamp in seen if min(in_bag) <= stamp <= max(in_bag)}
-    assert in_bag <= episode
-    missing = len(episode - in_bag)
+    by_stamp = {stamp: number for number, stamp in seen.items()}
+    numbers = [by_stamp[stamp] for stamp in in_bag if stamp in by_stamp]
+    span = range(min(numbers), max(numbers) + 1)
+    provably_lost = sum(1 for n in span if n in seen and seen[n] not in in_bag)
+    unseen = sum(1 for n in span if n not in seen)
     lost = report['topics']['/joint_states']['lost']
-    assert missing > 100 and abs(missing - lost) <= 0.02 * lost, (missing, lost)
+    assert provably_lost > 500, (provably_lost, unseen, lost)
+    assert provably_lost <= lost <= provably_lost + unseen, (provably_lost, unseen, lost)

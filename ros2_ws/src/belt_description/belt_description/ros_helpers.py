@@ -36,11 +36,14 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 # High-rate state published reliably, so both control loops and recorders can match. The
 # history is what a reliable subscriber that missed samples gets them again from: a
 # recorder whose process is starved of the CPU for a moment misses every sample beyond what
-# Fast DDS's shared-memory port holds (512 for all topics: 64 each at 8 topics), and with a
-# history of 10 they were gone (a frozen subscriber lost 83 of 150 per topic in 0.3 s, none
-# with 1000; docs/DEMO_RECORDER.md). 1000 is 2 s at 500 Hz, the recorder's own queue depth.
+# Fast DDS's shared-memory port holds (512 for all topics: 64 each at 8 topics), and Fast
+# DDS resends on the publisher's heartbeat, every 3 s by default; by then a history of 10
+# had long overwritten them (a frozen subscriber lost 83 of 150 per topic in 0.3 s), and
+# one of 1000 still lost 25 in a 60 s run at 500 Hz. 5000 is 10 s at 500 Hz, 5 s of a
+# lockstep at twice real time (docs/DEMO_RECORDER.md). It costs nothing per publish while
+# the subscribers keep up (measured: a subscriber in another process taking every sample).
 # The control loops' subscriptions stay depth 1, best effort: newest only.
-STATE_PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+STATE_PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                                  reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.VOLATILE)
 # A control loop wants only the newest state; an old sample is worse than none.

@@ -90,8 +90,9 @@ class RecorderNode(Node):
         self.declare_parameter('flush_period', 0.5, ParameterDescriptor(
             description='s between chunk flushes (the most a crash can lose)',
             floating_point_range=[FloatingPointRange(from_value=0.05, to_value=10.0)]))
-        self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
-            description='subscription queue depth per topic (2 s at 500 Hz)', read_only=True,
+        self.declare_parameter('queue_depth', 5000, ParameterDescriptor(
+            description='subscription queue depth per topic (10 s at 500 Hz: what DDS resends '
+                        'after a moment of starvation must fit)', read_only=True,
             integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)]))
         self.declare_parameter('max_queued', 100000, ParameterDescriptor(
             description='messages that may wait for the writer before the intake stops '
