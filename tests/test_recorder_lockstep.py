@@ -200,5 +200,5 @@ def test_in_real_time_a_loss_is_counted_and_reported_never_silent(tmp_path):
     provably_lost = sum(1 for n in span if n in seen and seen[n] not in in_bag)
     unseen = sum(1 for n in span if n not in seen)
     lost = report['topics']['/joint_states']['lost']
-    assert provably_lost > 500, (provably_lost, unseen, lost)
+    assert provably_lost > 100, (provably_lost, unseen, lost)
     assert provably_lost <= lost <= provably_lost + unseen, (provably_lost, unseen, lost)

@@ -134,6 +134,8 @@ class Intake:
         drained = self._drained.wait(timeout)
         self._stop.set()
         self._thread.join()
+        if not drained:
+            self._take_pass(final=True)  # queue what was taken, stamped as well as known
         if self.progress_publisher is not None:
             self._publish_progress(LOCKSTEP_RELEASED_NS)
         self._poll_lost()

@@ -276,6 +276,8 @@ class RecorderNode(Node):
                              for topic, account in accounts.items()]
             status.values.append(KeyValue(key='queued for the writer',
                                           value=str(episode.queued)))
+            status.values.append(KeyValue(key='intake paused for the writer (s)',
+                                          value=f'{intake.paused_s:.2f}'))
             if sum(lost.values()) > self._lost_reported:
                 self._lost_reported = sum(lost.values())
                 self.get_logger().warn(f'messages lost on their way to the recorder: {lost} '
