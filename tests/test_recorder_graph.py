@@ -110,7 +110,11 @@ def recorded(tmp_path_factory, client):
         plan.header.frame_id = 'base_link'
         plan.poses = [PoseStamped() for _ in range(4)]
         path_publisher = node.create_publisher(PathMessage, '/planner/path', LATCHED_QOS)
-        path_publisher.publish(plan)
+        # Three plans before the start, as the experiment publishes a reference per episode:
+        # the latched history keeps the last, and DDS counts the two before it as lost to
+        # the late subscriber, which must not make the episode incomplete.
+        for _ in range(3):
+            path_publisher.publish(plan)
         started = trigger(node, '/recorder/start')
         assert started.success, started.message
         sent = publish_robot(2.0)

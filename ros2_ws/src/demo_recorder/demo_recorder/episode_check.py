@@ -137,9 +137,11 @@ class TopicAccount:
 
     @property
     def lost(self) -> int:
+        """By the numbers when they are known: DDS also counts as lost the history a
+        transient-local publisher no longer had when the recorder subscribed (earlier
+        latched messages, not the episode's)."""
         expected = self.expected
-        return self.dds_lost if expected is None else max(expected - self.received,
-                                                          self.dds_lost)
+        return self.dds_lost if expected is None else expected - self.received
 
 
 def episode_report(*, bag: str, accounts: Mapping[str, TopicAccount],

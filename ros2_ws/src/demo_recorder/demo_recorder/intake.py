@@ -237,9 +237,9 @@ class Intake:
 
     def _poll_lost(self) -> None:
         """DDS's own count of messages lost on their way (a publisher's history overwritten
-        before a resend could reach the recorder)."""
-        for topic, entry in self._subscribed.items():
-            if entry.lost_events is None:
+        before a resend could reach the recorder); the node warns when a loss shows."""
+        for entry in self._subscribed.values():
+            if entry.lost_events is None or entry.account is None:
                 continue
             try:
                 with entry.lost_events:
@@ -248,13 +248,8 @@ class Intake:
                 if self.node.context.ok():
                     raise
                 continue
-            if status is None or status.total_count == 0:
-                continue
-            if entry.account is not None and status.total_count > entry.account.dds_lost:
-                entry.account.dds_lost = status.total_count
-                self.node.get_logger().warn(
-                    f'{topic}: DDS lost {status.total_count} messages on their way to the '
-                    'recorder', throttle_duration_sec=1.0)
+            if status is not None:
+                entry.account.dds_lost = max(entry.account.dds_lost, status.total_count)
 
     def _publish_progress(self, sim_ns: int) -> None:
         message = Clock()

@@ -231,8 +231,11 @@ class RecorderNode(Node):
         report = self._close()
         response.success = report['error'] is None
         response.message = json.dumps(report)
-        log = self.get_logger().info if report['complete'] else self.get_logger().error
-        log(describe_report(report))
+        # (Two calls: rclpy refuses one call site logging at two severities.)
+        if report['complete']:
+            self.get_logger().info(describe_report(report))
+        else:
+            self.get_logger().error(describe_report(report))
         return response
 
     def _close(self) -> dict:

@@ -95,6 +95,7 @@ def test_a_count_is_only_claimed_when_it_can_be_known():
     late.saw_publishers(1)
     for number in (5, 6, 7):  # a latched topic: the recorder joined at its 5th message
         late.count(number)
+    late.dds_lost = 4  # DDS counts the 4 before, which the publisher no longer kept
     assert late.expected == 3 and late.lost == 0
 
 
