@@ -27,6 +27,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from belt_description.process_graph import NodeProcess, executable_path
+from belt_description.ros_helpers import message_class
 from conftest import wait_until
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
@@ -100,36 +101,47 @@ def test_log_times_follow_the_sim_clock_and_metadata_spans_the_messages(episode)
 
 
 def test_a_lockstep_bag_replays_every_message_at_the_recorded_pace(episode, tmp_path):
+    recorded = {}  # topic -> [(log time, bytes)], read with the mcap library
+    with open(next(episode.bag.glob('*.mcap')), 'rb') as stream:
+        reader = make_reader(stream)
+        types = {channel.topic: schemas.name for channel, schemas in (
+            (c, reader.get_summary().schemas[c.schema_id])
+            for c in reader.get_summary().channels.values())}
+        for _, channel, message in reader.iter_messages(log_time_order=True):
+            recorded.setdefault(channel.topic, []).append((message.log_time, message.data))
     rclpy.init()
     node = rclpy.create_node('replay_listener')
-    arrivals = []  # (middleware reception stamp, raw bytes)
-    node.create_subscription(JointState, '/joint_states', lambda data, info: arrivals.append(
-        (info['received_timestamp'], bytes(data))), RELIABLE_DEEP, raw=True)
+    arrivals = {topic: [] for topic in recorded}  # (middleware reception stamp, bytes)
+    for topic in recorded:
+        node.create_subscription(
+            message_class(types[topic]), topic, lambda data, info, topic=topic:
+            arrivals[topic].append((info['received_timestamp'], bytes(data))),
+            RELIABLE_DEEP, raw=True)
     player = subprocess.Popen(
         [str(executable_path('demo_recorder', 'player')), '--ros-args', '-p',
          f'bag:={episode.bag}', '-p', 'rate:=1.0', '-p', 'wait_for_subscribers:=15.0'],
         stdout=open(tmp_path / 'player.log', 'w'), stderr=subprocess.STDOUT)
     try:
         assert wait_until(lambda: player.poll() is not None, SECONDS + 60.0, node)
-        wait_until(lambda: False, 0.5, node)  # the last ones in flight
+        total = sum(len(messages) for messages in recorded.values())
+        wait_until(lambda: sum(len(a) for a in arrivals.values()) >= total, 10.0, node)
     finally:
         if player.poll() is None:
             player.kill()
         node.destroy_node()
         rclpy.try_shutdown()
     assert player.returncode == 0, (tmp_path / 'player.log').read_text()
-    recorded = []
-    with open(next(episode.bag.glob('*.mcap')), 'rb') as stream:
-        for _, channel, message in make_reader(stream).iter_messages(log_time_order=True):
-            if channel.topic == '/joint_states':
-                recorded.append((message.log_time, message.data))
-    assert [data for _, data in arrivals] == [data for _, data in recorded]  # every one
-    recorded_s = (np.array([t for t, _ in recorded]) - recorded[0][0]) * 1e-9
-    arrived_s = (np.array([t for t, _ in arrivals]) - arrivals[0][0]) * 1e-9
-    assert abs(arrived_s[-1] / recorded_s[-1] - 1.0) < 0.1, (arrived_s[-1], recorded_s[-1])
-    pace = np.polyfit(recorded_s, arrived_s, 1)[0]
+    for topic, messages in recorded.items():  # every message, byte for byte, in order
+        assert [data for _, data in arrivals[topic]] == [data for _, data in messages], topic
+    # At the recorded pace: the joint states arrive spread as their log times are.
+    log_s = (np.array([t for t, _ in recorded['/joint_states']])
+             - recorded['/joint_states'][0][0]) * 1e-9
+    arrived_s = (np.array([t for t, _ in arrivals['/joint_states']])
+                 - arrivals['/joint_states'][0][0]) * 1e-9
+    assert abs(arrived_s[-1] / log_s[-1] - 1.0) < 0.1, (arrived_s[-1], log_s[-1])
+    pace = np.polyfit(log_s, arrived_s, 1)[0]
     assert abs(pace - 1.0) < 0.1, pace
-    assert np.median(np.abs(arrived_s - recorded_s)) < 0.1 * recorded_s[-1]
+    assert np.median(np.abs(arrived_s - log_s)) < 0.1 * log_s[-1]
 
 
 def test_in_real_time_a_loss_is_counted_and_reported_never_silent(tmp_path):

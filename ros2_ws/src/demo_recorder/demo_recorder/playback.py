@@ -15,9 +15,10 @@ from demo_recorder.bag_reader import Bag, BagMessage
 
 CLOCK_TOPIC = '/clock'
 # DDS does not propagate a publisher's history, so bags record `history: unknown, depth: 0`.
-# Replay keeps the last 100 messages per topic (0.2 s at 500 Hz): a reliable subscriber
-# that lags briefly still gets every message.
-REPLAY_HISTORY_DEPTH = 100
+# Replay keeps the last 5000 messages per topic (10 s at 500 Hz), as the cell's state
+# publishers do: a reliable subscriber starved of the CPU for a moment still gets every
+# message resent (Fast DDS resends on a 3 s heartbeat; docs/DEMO_RECORDER.md).
+REPLAY_HISTORY_DEPTH = 5000
 _COMPATIBILITY_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
                        'liveliness_lease_duration')
 
