@@ -41,7 +41,7 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 # had long overwritten them (a frozen subscriber lost 83 of 150 per topic in 0.3 s), and
 # one of 1000 still lost 25 in a 60 s run at 500 Hz. 5000 is 10 s at 500 Hz, 5 s of a
 # lockstep at twice real time (docs/DEMO_RECORDER.md). It costs nothing per publish while
-# the subscribers keep up (measured: a subscriber in another process taking every sample).
+# the subscribers keep up (bench/dds_loss.py --publish-cost).
 # The control loops' subscriptions stay depth 1, best effort: newest only.
 STATE_PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                                  reliability=ReliabilityPolicy.RELIABLE,
