@@ -142,6 +142,10 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
     sizes = summary['sizes']
     assert len(summary['episodes']) == sizes['demonstrations'] + 5 * sizes['held_out']
     assert summary['seeds']['held_out'] == [1001]
+    # Every episode's bag complete, on sim time over its whole episode.
+    recording = summary['recording']
+    assert recording['incomplete'] == 0 and recording['lost_messages'] == 0, recording
+    assert recording['spanning_their_episode'] == recording['episodes'], recording
     # Each policy says what it learnt from: demonstrations of this run, none held out.
     for policy in summary['policies'].values():
         assert policy['trained_on'] and set(policy['trained_on']) <= set(

@@ -6,8 +6,17 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# High-rate state published reliably, so both control loops and recorders can match.
-STATE_PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+# High-rate state published reliably, so both control loops and recorders can match. The
+# history is what a reliable subscriber that missed samples gets them again from: a
+# recorder whose process is starved of the CPU for a moment misses every sample beyond what
+# Fast DDS's shared-memory port holds (512 for all topics: 64 each at 8 topics), and Fast
+# DDS resends on the publisher's heartbeat, every 3 s by default; by then a history of 10
+# had long overwritten them (a frozen subscriber lost 83 of 150 per topic in 0.3 s), and
+# one of 1000 still lost 25 in a 60 s run at 500 Hz. 5000 is 10 s at 500 Hz, 5 s of a
+# lockstep at twice real time (docs/DEMO_RECORDER.md). It costs nothing per publish while
+# the subscribers keep up (bench/dds_loss.py --publish-cost).
+# The control loops' subscriptions stay depth 1, best effort: newest only.
+STATE_PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                                  reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.VOLATILE)
 # A control loop wants only the newest state; an old sample is worse than none.

@@ -21,18 +21,24 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
 import rclpy
+from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
 
 from bc_policy.demonstrations import read_offline_paths
 from belt_bringup.cell import cell_nodes
-from belt_common.messages import matrix_to_pose, path_message
+from belt_common.messages import matrix_to_pose, path_message, pose_to_matrix, time_to_nanoseconds
 from belt_common.process_graph import Graph
 from belt_experiment.client import ExperimentClient
 from belt_experiment.config import EpisodeTiming
 from belt_experiment.results import correction_size, failure_reason, read_episode_bag
 
 RESET_SETTLE = 0.6  # s of sim time after a reset: the controller's 0.5 s wrench tare window
+# s of sim time from a reset to the reference's start: the tare window and the client's
+# latency in publishing it (sim time runs while it does).
+START_DELAY = 2.0
+MAX_ATTEMPTS = 3  # an episode whose bag is incomplete is recorded again, at most so often
 REFUSED = 'refused: the policy gave no path (see logs/policy_server.log)'
 
 
@@ -96,23 +102,45 @@ class Cell:
             self._offline_paths[bag] = read_offline_paths(bag)
         return self._offline_paths[bag][index]
 
-    def _reference(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley, base_frame: str):
-        """The path the controller follows in this episode, or None with the reason."""
+    def _reference(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley,
+                   base_T_start, base_frame: str):
+        """The path the controller follows in this episode (pose stamps from 0 s), or None
+        with the reason."""
         if spec.policy is None:
             path = self._offline_path(offline_bag, spec.path_index)
             return path_message(path.matrices(), path.times, base_frame, 0), None
         request = GetPlan.Request()
-        request.goal.header.frame_id = base_frame
+        request.start.header.frame_id = request.goal.header.frame_id = base_frame
+        request.start.pose = matrix_to_pose(base_T_start)  # where every episode starts
         request.goal.pose = matrix_to_pose(base_T_pulley)
         plan = self.client.call(GetPlan, '/policy_server/generate_path', request).plan
-        return (plan, None) if plan.poses else (None, REFUSED)
+        if not plan.poses:
+            return None, REFUSED
+        times = np.array([time_to_nanoseconds(p.header.stamp) for p in plan.poses]) * 1e-9
+        return path_message(np.array([pose_to_matrix(p.pose) for p in plan.poses]),
+                            times - times[0], base_frame, 0), None
 
-    def episode(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley,
+    def episode(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley, base_T_start,
                 base_frame: str) -> dict:
-        client, timing = self.client, self.timing
+        """Run the episode until its bag is complete (at most MAX_ATTEMPTS times; an
+        incomplete bag is kept, its report in the record's `incomplete`)."""
         started = time.monotonic()
-        bag_dir = self.run_dir / 'bags' / spec.id
         self.serve(spec.policy)  # before the episode: a restart takes seconds
+        reference, refusal = self._reference(spec, offline_bag, base_T_pulley, base_T_start,
+                                             base_frame)
+        incomplete = []
+        for _ in range(MAX_ATTEMPTS):
+            record = self._attempt(spec, reference, refusal)
+            if record['recorder']['complete']:
+                break
+            incomplete.append(record['recorder'])
+        record['incomplete'] = incomplete
+        record['wall_time_s'] = round(time.monotonic() - started, 2)
+        return record
+
+    def _attempt(self, spec: EpisodeSpec, reference, refusal: str | None) -> dict:
+        client, timing = self.client, self.timing
+        bag_dir = self.run_dir / 'bags' / spec.id
         client.trigger('/hybrid_controller/stop')
         client.set_parameters('operator', {'enabled': spec.operator})
         client.set_parameters('sim', {'seed': spec.seed})
@@ -122,20 +150,20 @@ class Cell:
             'episode.seed': spec.seed, 'episode.outcome': '',
             'episode.notes': f'condition {spec.condition}'})
         reset = client.trigger_json('/sim/reset')
-        client.wait_sim_time(reset['sim_time_s'] + RESET_SETTLE, timing.wall_timeout,
-                             'sim after reset')
-        client.trigger('/recorder/start')
-        reference, refusal = self._reference(spec, offline_bag, base_T_pulley, base_frame)
+        # Everything of the episode on sim time from the reset on, whatever the client's
+        # latency: the reference starts at its stamp, START_DELAY after the reset.
+        start = reset['sim_time_s'] + START_DELAY
         outcome, duration = 'released', 0.0
         if reference is not None:
-            duration = client.publish_reference(reference)
-            start = client.sim_now()
-            client.wait_following(timing.service_timeout)
-            client.wait_sim_time(start + duration + timing.settle_before_release,
-                                 timing.wall_timeout, f'episode {spec.id}: following the '
-                                 'reference')
+            duration = client.publish_reference(restamped(reference, start))
         else:
             outcome = refusal
+        client.trigger('/recorder/start')
+        if reference is not None:
+            client.wait_sim_time(start + 0.1, timing.wall_timeout, 'the reference start')
+            client.wait_following(timing.service_timeout)
+        client.wait_sim_time(start + duration + timing.settle_before_release,
+                             timing.wall_timeout, f'episode {spec.id}: following the reference')
         client.set_bool('/sim/grasp', False)
         client.wait_sim_time(client.sim_now() + timing.settle_after_release,
                              timing.wall_timeout, f'episode {spec.id}: settling after release')
@@ -143,13 +171,21 @@ class Cell:
         success = bool(metrics['success']) and reference is not None
         client.set_parameters('recorder', {'episode.outcome':
                                            'success' if success else 'failure'})
-        recorder = client.trigger('/recorder/stop')
+        report = json.loads(client.trigger('/recorder/stop'))
         client.trigger('/hybrid_controller/stop')
-        bag = sorted(bag_dir.iterdir())[-1]
+        bag = Path(report['bag'])
         return {**asdict(spec), 'success': success, 'outcome': outcome,
                 'failure_reason': '' if success else failure_reason(outcome, metrics),
                 'peak_tension_n': float(metrics.get('peak_tension_n', float('nan'))),
                 'reference_duration_s': duration, 'truth': reset['truth'],
-                'metrics': metrics, 'bag': str(bag), 'recorder': recorder,
-                **correction_size(read_episode_bag(bag)['correction']),
-                'wall_time_s': round(time.monotonic() - started, 2)}
+                'metrics': metrics, 'bag': str(bag), 'recorder': report,
+                **correction_size(read_episode_bag(bag)['correction'])}
+
+
+def restamped(path: PathMessage, start_s: float) -> PathMessage:
+    """The path with its header stamped `start_s` (when to start following it) and its poses
+    at start_s + their time."""
+    start_ns = int(round(start_s * 1e9))
+    times = np.array([time_to_nanoseconds(p.header.stamp) for p in path.poses]) * 1e-9
+    return path_message(np.array([pose_to_matrix(p.pose) for p in path.poses]),
+                        times - times[0], path.header.frame_id, start_ns)

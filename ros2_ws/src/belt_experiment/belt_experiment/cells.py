@@ -50,7 +50,8 @@ class CellSettings:
     timing: EpisodeTiming
     planner_overrides: dict
     offline_bag: Path
-    base_T_pulley: np.ndarray
+    base_T_pulley: np.ndarray   # the target pulley, where the policies are asked to go
+    base_T_start: np.ndarray    # the gripper where every episode starts
     base_frame: str
 
     def make_cell(self, index: int) -> Cell:
@@ -85,6 +86,7 @@ def _run_cell(settings: CellSettings, index: int, specs: Iterable[EpisodeSpec],
             try:
                 report(('episode', index, cell.episode(spec, settings.offline_bag,
                                                        settings.base_T_pulley,
+                                                       settings.base_T_start,
                                                        settings.base_frame)))
             except Exception as error:  # the cell is broken: this episode fails, it stops
                 report(('failed', index, spec.id, _describe(error)))
@@ -185,7 +187,8 @@ class CellActor:
                 path.write_bytes(checkpoint)
             spec = replace(spec, policy=str(path))
         record = self.cell.episode(spec, self.settings.offline_bag,
-                                   self.settings.base_T_pulley, self.settings.base_frame)
+                                   self.settings.base_T_pulley, self.settings.base_T_start,
+                                   self.settings.base_frame)
         if not self.local:
             return record, None
         bag_dir = self.settings.run_dir / 'bags' / spec.id

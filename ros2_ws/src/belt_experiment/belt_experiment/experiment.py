@@ -47,6 +47,7 @@ import yaml
 from bc_policy.demonstrations import read_offline_paths
 from bc_policy.policy_config import load_policy_config
 from bc_policy.train import train_policy
+from belt_common.kinematics import Kinematics
 from belt_common.process_graph import NodeExited
 from belt_common.service_calls import ServiceCallError
 from belt_description.config import ConfigError
@@ -198,6 +199,8 @@ class Experiment:
         self.board = load_task_board()
         self.base_frame = load_robot_config().base_frame
         self.base_T_pulley = self.board.base_T_pulley(self.board.target)
+        kinematics = Kinematics()
+        self.base_T_start = kinematics.frame_pose(kinematics.config.home)
 
     # --- the graph ------------------------------------------------------------------------
     def cell_settings(self) -> CellSettings:
@@ -209,7 +212,8 @@ class Experiment:
             planner_overrides={'batch.count': self.sizes.offline_paths,
                                'batch.seed': self.config.seeds.offline_paths},
             offline_bag=Path(offline.get('artefacts', {}).get('bag', '')),
-            base_T_pulley=self.base_T_pulley, base_frame=self.base_frame)
+            base_T_pulley=self.base_T_pulley, base_T_start=self.base_T_start,
+            base_frame=self.base_frame)
 
     def stop_cell(self) -> dict[str, int]:
         codes, self.cell = (self.cell.stop() if self.cell is not None else {}), None

@@ -232,6 +232,13 @@ summary['training_demonstrations'] == 'all' else 'the demonstrations that succee
 <h2>Size of the corrections</h2>
 {_table(['episodes', 'count', 'RMS, mean (mm)', 'largest (mm)'], correction_rows)}
 <h2>Pictures</h2>{figures}
+<h2>Recording</h2>
+<p>{summary['recording']['episodes']} episode bags: {summary['recording']['incomplete']}
+incomplete, {summary['recording']['lost_messages']} messages lost;
+{summary['recording']['recorded_again']} episodes recorded again because a bag was
+incomplete (the {summary['recording']['incomplete_bags_kept']} incomplete bags are kept
+beside them); {summary['recording']['spanning_their_episode']} bags whose log times (sim
+time) span their episode.</p>
 <h2>Identified belt model</h2>
 <p>Hunt-Crossley F = k d<sup>β</sup> + λ d<sup>β</sup> ḋ from the pull test:
 k = {model['k']:.0f} N/m<sup>β</sup>, β = {model['beta']:.3f}, λ = {model['lam']:.0f}

@@ -183,5 +183,25 @@ def summarise(episodes: dict[str, dict], held_out_ids: dict[str, list[str]],
                 'largest_mm': float(np.nanmax([e['correction_max_mm'] for e in sizes]))}
     summary = {'labels': labels, 'force_band_n': list(force_band), 'table': table,
                'path_metrics_against_held_out_human': path_metrics,
-               'corrections': corrections}
+               'corrections': corrections,
+               'recording': recording([episodes[i] for i in wanted if i in episodes])}
     return summary, traces
+
+
+def recording(episodes: list[dict]) -> dict:
+    """Whether every episode's bag holds every message, at the time it happened: bags
+    recorded again (their incomplete attempts are kept), bags still incomplete, and bags
+    whose log times span the episode (at least its reference's duration)."""
+    def span_s(report: dict) -> float:
+        log_time = report.get('log_time', {})
+        if log_time.get('start_ns') is None or log_time.get('end_ns') is None:
+            return 0.0
+        return (log_time['end_ns'] - log_time['start_ns']) * 1e-9
+    return {
+        'episodes': len(episodes),
+        'recorded_again': sum(bool(e.get('incomplete')) for e in episodes),
+        'incomplete_bags_kept': sum(len(e.get('incomplete', [])) for e in episodes),
+        'incomplete': sum(not e['recorder'].get('complete', False) for e in episodes),
+        'spanning_their_episode': sum(span_s(e['recorder']) >= e['reference_duration_s']
+                                      for e in episodes),
+        'lost_messages': sum(e['recorder'].get('lost', 0) for e in episodes)}

@@ -8,7 +8,11 @@ recorder:
              /hybrid_controller/correction, /human/wrench, /clock]
     output_dir: demos           # one bag directory per episode goes here
     flush_period: 0.5           # s between chunk flushes: the most a crash can lose
-    queue_depth: 1000           # subscription queue per topic (2 s at 500 Hz)
+    queue_depth: 5000           # subscription queue per topic (10 s at 500 Hz)
+    max_queued: 100000          # messages waiting for the writer before the intake stops taking
+    match_timeout: 2.0          # s ~/start waits for the subscriptions to match
+    test:
+      writer_stall: 0.0         # TEST ONLY: s the writer sleeps before each flush (a slow disk)
     episode:                    # metadata of the next episode, read at start and at stop
       path_id: ''
       operator: ''

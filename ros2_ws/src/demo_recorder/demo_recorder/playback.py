@@ -14,9 +14,10 @@ from demo_recorder.bag_reader import Bag, BagMessage
 
 CLOCK_TOPIC = '/clock'
 # DDS does not propagate a publisher's history, so bags record `history: unknown, depth: 0`.
-# Replay keeps the last 100 messages per topic (0.2 s at 500 Hz): a reliable subscriber
-# that lags briefly still gets every message.
-REPLAY_HISTORY_DEPTH = 100
+# Replay keeps the last 5000 messages per topic (10 s at 500 Hz), as the cell's state
+# publishers do: a reliable subscriber starved of the CPU for a moment still gets every
+# message resent (Fast DDS resends on a 3 s heartbeat; docs/DEMO_RECORDER.md).
+REPLAY_HISTORY_DEPTH = 5000
 _COMPATIBILITY_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
                        'liveliness_lease_duration')
 
@@ -93,11 +94,17 @@ def plan_playback(bag: Bag, *, topics: list[str] | None, start_offset: float, ra
                   publish_clock: bool) -> PlaybackPlan:
     """Select messages by topic and start offset (s after the bag's first message).
 
-    Raises ValueError naming the bag for unknown topics, a bad rate or an offset past the
-    end. With `publish_clock`, a recorded /clock is left out (the player publishes its own).
+    Raises ValueError naming the bag for unknown topics, a bad rate, an offset past the
+    end, or log times that are all equal. With `publish_clock`, a recorded /clock is left
+    out (the player publishes its own).
     """
     if not rate > 0.0:
         raise ValueError(f'rate must be > 0 (got {rate})')
+    if bag.message_count > 1 and bag.start_ns == bag.end_ns:
+        raise ValueError(
+            f'bag {bag.path}: all {bag.message_count} messages have the same log time '
+            f'({bag.start_ns} ns), so it holds no pace to replay them at (a recorder on '
+            f'use_sim_time whose clock never ran wrote it); refusing to play it in one burst')
     if start_offset < 0.0:
         raise ValueError(f'start_offset must be >= 0 s (got {start_offset})')
     available = set(bag.topics)

@@ -1,17 +1,24 @@
-"""Node `recorder`: records configured topics into rosbag2 MCAP episodes.
+"""Node `recorder`: records configured topics into rosbag2 MCAP episodes, every message.
 
-`~/start` (std_srvs/Trigger) opens a new episode bag `output_dir/episode_<time>` and
-subscribes, as raw CDR (nothing is deserialised), to every configured topic that has a
-publisher, with QoS adapted to the publishers as `ros2 bag record` does (reliable only if
-every publisher is, transient-local only if every publisher is) and a deep queue; topics
-that gain a publisher later are picked up by a rescan every 0.5 s. `~/stop` closes the
-bag and reports, per topic, the messages received and written.
+`~/start` (std_srvs/Trigger) opens a new episode bag `output_dir/episode_<time>`, subscribes,
+as raw CDR (nothing is deserialised), to every configured topic that has a publisher, with
+QoS adapted to the publishers as `ros2 bag record` does (reliable only if every publisher
+is, transient-local only if every publisher is) and a deep queue, and answers once every
+subscription has matched its publishers (at most `match_timeout` s); topics that gain a
+publisher later are picked up by a rescan every 0.5 s. The messages are taken out of DDS by
+an intake thread of the recorder's own (`intake.py`: the executor was too slow), written by
+a writer thread (`EpisodeWriter`) that flushes a complete chunk every `flush_period` s, so a
+crash loses at most that much. `~/stop` takes what had arrived by then, closes the bag and
+answers a JSON object (`episode_check.episode_report`): per topic the messages expected
+(the publisher's count, from DDS sequence numbers), received, written and lost, and whether
+the episode is `complete`.
 
-Log time is the receive time on the node clock: the middleware's reception stamp on system
-time, the node clock when the executor hands the message over with `use_sim_time:=true`
-(sim time from /clock); publish time is the sender's source timestamp. Writing happens on a
-writer thread (`EpisodeWriter`) that
-flushes a complete chunk every `flush_period` s, so a crash loses at most that much.
+Log time: with `use_sim_time:=true` the sim time of the newest /clock received before the
+message (the sim time at reception), else the middleware's reception stamp (system time);
+publish time is the sender's source timestamp. With sim time the recorder also publishes
+its progress on `~/progress` (rosgraph_msgs/Clock: the newest /clock taken), which a sim in
+fast mode waits for, so a recorder that falls behind slows the lockstep instead of losing
+messages (docs/SIM_BRIDGE.md); at the stop it releases the sim.
 
 Episode metadata are the parameters `episode.path_id`, `episode.operator`, `episode.seed`,
 `episode.outcome`, `episode.notes`: read at start (written at once as the MCAP metadata
@@ -21,22 +28,30 @@ record `episode`, so even a crashed episode keeps them) and again at stop (recor
 
 from __future__ import annotations
 
+import json
+import time
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.validate_full_topic_name import validate_full_topic_name
+from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from belt_common.bags import BagError, qos_profiles_yaml
 from belt_common.messages import message_class
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
+from belt_common.qos import COMMAND_QOS
 from belt_description.config import ConfigError, Setting
+from demo_recorder.episode_check import describe_report, episode_report
 from demo_recorder.episode_writer import EpisodeWriter
+from demo_recorder.intake import CLOCK_TOPIC, Intake
 
 EPISODE_FIELDS = ('path_id', 'operator', 'seed', 'outcome', 'notes')
 SETTINGS: dict[str, Setting] = {
@@ -46,8 +61,16 @@ SETTINGS: dict[str, Setting] = {
                           'episode'),
     'flush_period': Setting('float', 0.05, 10.0, 's between chunk flushes (the most a crash '
                             'can lose)'),
-    'queue_depth': Setting('int', 1, 100000, 'subscription queue depth per topic (2 s at '
-                           '500 Hz)', read_only=True),
+    'queue_depth': Setting('int', 1, 100000, 'subscription queue depth per topic (10 s at '
+                           '500 Hz: what DDS resends after a moment of starvation must fit)',
+                           read_only=True),
+    'max_queued': Setting('int', 100, 10000000, 'messages that may wait for the writer before '
+                          'the intake stops taking (and a fast-mode sim waits)'),
+    'match_timeout': Setting('float', 0.0, 60.0, 's ~/start waits for the subscriptions to '
+                             'match their publishers'),
+    'test.writer_stall': Setting('float', 0.0, 60.0, "TEST ONLY: s the writer thread sleeps "
+                                 "before writing each flush period's messages (a slow disk), "
+                                 'to load the recorder in tests'),
     **{f'episode.{name}': Setting('str', description=f'episode metadata {name!r}, read at '
                                   'start and at stop', may_be_empty=True)
        for name in EPISODE_FIELDS if name != 'seed'},
@@ -62,6 +85,9 @@ class RecorderConfig:
     output_dir: Path
     flush_period: float
     queue_depth: int
+    max_queued: int
+    match_timeout: float
+    writer_stall: float       # TEST ONLY
     episode: dict[str, str]  # metadata by `episode.<name>`
 
 
@@ -74,10 +100,13 @@ def build_config(values: dict, source: str = 'recorder parameters') -> RecorderC
     return RecorderConfig(topics=tuple(values['topics']),
                           output_dir=Path(values['output_dir']).expanduser(),
                           flush_period=values['flush_period'],
-                          queue_depth=values['queue_depth'],
+                          queue_depth=values['queue_depth'], max_queued=values['max_queued'],
+                          match_timeout=values['match_timeout'],
+                          writer_stall=values['test.writer_stall'],
                           episode={f'episode.{name}': str(values[f'episode.{name}'])
                                    for name in EPISODE_FIELDS})
 RESCAN_PERIOD = 0.5  # s between looks for new publishers during an episode
+DRAIN_TIMEOUT = 10.0  # s a stop may take to take what had arrived (a queue_depth at most)
 
 
 def subscription_qos(publisher_profiles: list, depth: int) -> QoSProfile:
@@ -105,16 +134,22 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__('recorder')
-        self.parameters = NodeParameters(self, 'demo_recorder', 'recorder', SETTINGS, build_config)
+        self.parameters = NodeParameters(self, 'demo_recorder', 'recorder', SETTINGS,
+                                         build_config)
         self.queue_depth = self.parameters.config.queue_depth
         self._episode: EpisodeWriter | None = None
-        self._subscriptions = []
+        self._intake: Intake | None = None
         self._unrecordable: dict[str, str] = {}  # topic -> why it cannot be recorded
+        self._lost_reported = 0
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_timer(RESCAN_PERIOD, self._subscribe_available)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self.progress_publisher = self.create_publisher(Clock, '~/progress', COMMAND_QOS)
+        # On the steady clock: publishers are looked for and losses reported even while a
+        # simulation (the node clock with use_sim_time) is paused.
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(RESCAN_PERIOD, self._subscribe_available, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response):
         if self._episode is not None:
@@ -127,19 +162,42 @@ class RecorderNode(Node):
             output_dir.mkdir(parents=True, exist_ok=True)
             bag_path = episode_directory(output_dir)
             episode = EpisodeWriter(bag_path, flush_period=config.flush_period,
-                                    custom_metadata=fields, on_error=self._on_write_error)
+                                    custom_metadata=fields, on_error=self._on_write_error,
+                                    test_stall=config.writer_stall)
             episode.add_metadata('episode', {**fields, 'episode.started': _now_iso()})
         except (OSError, BagError) as error:
             response.message = f'cannot record into {output_dir}: {error}'
             self.get_logger().error(response.message)
             return response
+        clock = self.get_clock()
+        sim_time = bool(self.get_parameter('use_sim_time').value)
         self._episode = episode
+        self._intake = Intake(self, episode, sim_start_ns=clock.now().nanoseconds
+                              if sim_time else None,
+                              max_queued=config.max_queued,
+                              progress_publisher=self.progress_publisher)
         self._unrecordable = {}
+        self._lost_reported = 0
+        deadline = time.monotonic() + config.match_timeout
+        if sim_time:
+            # /clock first, and its first message taken before anything else is subscribed:
+            # every recorded message then arrives after a /clock that tells its sim time.
+            self._subscribe_available(only=CLOCK_TOPIC)
+            while self._intake.sim_clock.newest_ns is None and time.monotonic() < deadline:
+                time.sleep(0.005)
         self._subscribe_available()
+        while self._intake.unmatched() and time.monotonic() < deadline:
+            time.sleep(0.01)  # the episode begins once DDS delivers every publisher's data
+        unmatched = self._intake.unmatched()
         missing = [topic for topic in config.topics if not episode.has_topic(topic)]
         response.success = True
         response.message = (f'recording {sorted(episode.received)} into {bag_path}'
-                            + (f'; waiting for publishers on {missing}' if missing else ''))
+                            + (f'; waiting for publishers on {missing}' if missing else '')
+                            + (f'; not yet matched: {unmatched}' if unmatched else '')
+                            + ('; no /clock yet: messages before the first get the node '
+                               "clock's time"
+                               if sim_time and self._intake.sim_clock.newest_ns is None
+                               else ''))
         self.get_logger().info(response.message)
         return response
 
@@ -147,81 +205,102 @@ class RecorderNode(Node):
         self.get_logger().error(f'{error}; the episode keeps what was flushed, stop it and '
                                 'check the output directory')
 
-    def _subscribe_available(self) -> None:
-        """Subscribe to configured topics that have gained a publisher since the last scan."""
-        episode = self._episode
+    def _subscribe_available(self, only: str | None = None) -> None:
+        """Subscribe to configured topics that have gained a publisher since the last scan
+        (and, with sim time, to /clock for the time even if it is not recorded)."""
+        episode, intake = self._episode, self._intake
         if episode is None:
             return
         advertised = dict(self.get_topic_names_and_types())
-        for topic in self.parameters.config.topics:
-            if episode.has_topic(topic) or topic in self._unrecordable \
-                    or not advertised.get(topic):
+        topics = list(self.parameters.config.topics)
+        stamping_only = intake.sim_clock is not None and CLOCK_TOPIC not in topics
+        for topic in topics + ([CLOCK_TOPIC] if stamping_only else []):
+            if only is not None and topic != only:
                 continue
+            if intake.has_topic(topic):
+                intake.saw_publishers(topic, self.count_publishers(topic))
+                continue
+            if topic in self._unrecordable or not advertised.get(topic):
+                continue
+            record = not (stamping_only and topic == CLOCK_TOPIC)
             message_type = advertised[topic][0]
             publishers = [info.qos_profile for info in
                           self.get_publishers_info_by_topic(topic)]
             try:
                 message_type_class = message_class(message_type)
-                episode.add_topic(topic, message_type, qos_profiles_yaml(publishers))
+                if record:
+                    episode.add_topic(topic, message_type, qos_profiles_yaml(publishers))
             except (ImportError, AttributeError, BagError) as error:
                 self._unrecordable[topic] = str(error)
                 self.get_logger().error(f'cannot record {topic} ({message_type}): {error}; '
                                         'recording the other topics')
                 continue
-            self._subscriptions.append(self.create_subscription(
-                message_type_class, topic,
-                lambda data, info, topic=topic: episode.submit(
-                    topic, self._receive_time(info), info['source_timestamp'], data),
-                subscription_qos(publishers, self.queue_depth), raw=True))
-            self.get_logger().info(f'recording {topic} ({message_type})')
-
-    def _receive_time(self, info: dict) -> int:
-        """Log time of a message: when it arrived, on the node clock.
-
-        On system time that is the middleware's reception stamp (taken when DDS received
-        the sample, so executor latency does not blur the recorded timing); on sim time it
-        is the node clock when the executor hands the message over, as rosbag2 records.
-        """
-        clock = self.get_clock()
-        if not clock.ros_time_is_active and info.get('received_timestamp'):
-            return info['received_timestamp']
-        return clock.now().nanoseconds
+            intake.add(topic, message_type_class, subscription_qos(publishers, self.queue_depth),
+                       len(publishers), record=record)
+            self.get_logger().info(f'recording {topic} ({message_type})' if record else
+                                   f'taking {topic} for the sim time (not recorded)')
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response):
         if self._episode is None:
             response.message = 'no episode is being recorded'
             return response
-        summary = self._close()
-        response.success = summary.error is None
-        response.message = summary.describe()
-        if summary.error:
-            self.get_logger().error(response.message)
+        report = self._close()
+        response.success = report['error'] is None
+        response.message = json.dumps(report)
+        # (Two calls: rclpy refuses one call site logging at two severities.)
+        if report['complete']:
+            self.get_logger().info(describe_report(report))
         else:
-            self.get_logger().info(response.message)
+            self.get_logger().error(describe_report(report))
         return response
 
-    def _close(self):
-        for subscription in self._subscriptions:
-            self.destroy_subscription(subscription)
-        self._subscriptions = []
+    def _close(self) -> dict:
+        intake, self._intake = self._intake, None
+        drained = intake.finish(DRAIN_TIMEOUT)
         episode, self._episode = self._episode, None
         fields = self.parameters.config.episode
         episode.add_metadata('episode_end', {**fields, 'episode.stopped': _now_iso()})
         episode.set_custom_data(fields)
-        return episode.close()
+        summary = episode.close()
+        information = summary.metadata
+        start_ns = information['starting_time']['nanoseconds_since_epoch']
+        return episode_report(
+            bag=str(summary.bag), accounts=intake.accounts, written=summary.written,
+            error=summary.error, write_seconds=summary.write_seconds,
+            log_clock='sim' if intake.sim_clock is not None else 'system',
+            start_ns=start_ns if information['message_count'] else None,
+            end_ns=start_ns + information['duration']['nanoseconds']
+            if information['message_count'] else None,
+            drained=drained, waiting_for=[t for t in self.parameters.config.topics
+                                          if t not in intake.accounts])
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name='recorder', hardware_id='demo_recorder')
-        episode = self._episode
-        if episode is None:
+        episode, intake = self._episode, self._intake
+        if episode is None or intake is None:
             status.level, status.message = DiagnosticStatus.OK, 'idle'
         else:
             written = episode.written
-            status.level = DiagnosticStatus.ERROR if episode.error else DiagnosticStatus.OK
-            status.message = episode.error or f'recording into {episode.bag_path}'
-            status.values = [KeyValue(key=f'{topic} received/written',
-                                      value=f'{count}/{written.get(topic, 0)}')
-                             for topic, count in episode.received.items()]
+            accounts = dict(intake.accounts)
+            lost = {topic: account.lost for topic, account in accounts.items()
+                    if account.lost}
+            status.level = (DiagnosticStatus.ERROR if episode.error else
+                            DiagnosticStatus.WARN if lost else DiagnosticStatus.OK)
+            status.message = episode.error or (
+                f'LOST {sum(lost.values())} messages {lost} recording into {episode.bag_path}'
+                if lost else f'recording into {episode.bag_path}')
+            status.values = [KeyValue(key=f'{topic} expected/received/written/lost',
+                                      value=f'{account.expected}/{account.received}/'
+                                            f'{written.get(topic, 0)}/{account.lost}')
+                             for topic, account in accounts.items()]
+            status.values.append(KeyValue(key='queued for the writer',
+                                          value=str(episode.queued)))
+            status.values.append(KeyValue(key='intake paused for the writer (s)',
+                                          value=f'{intake.paused_s:.2f}'))
+            if sum(lost.values()) > self._lost_reported:
+                self._lost_reported = sum(lost.values())
+                self.get_logger().warn(f'messages lost on their way to the recorder: {lost} '
+                                       '(the recorder or its machine is too slow)')
         message = DiagnosticArray(status=[status])
         message.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_publisher.publish(message)

@@ -180,6 +180,8 @@ class ControlLoop:
         if machine.before_start(now):
             outputs.send(self.law.q_command)
             return False
+        if machine.starting_now():
+            self._begin()
         sample = machine.following.sample(machine.reference_time)
         jump = self.monitor.check_reference_step(machine.previous_position, sample.position)
         if jump:
@@ -238,9 +240,18 @@ class ControlLoop:
             self.machine.drop(problem)
             self._logger.error(f'not following: {problem}')
             return
+        self.machine.start(reference, start_time)
+        if start_time is None:
+            self._begin()
+
+    def _begin(self) -> None:
+        """The first cycle along the reference: the law from the arm as it is now, the
+        wrench's bias from the readings just before (a reference stamped ahead starts here,
+        at its stamp, not when it arrived)."""
+        inputs = self.inputs
+        self.law.reset(inputs.q)
         if self.config.tare_on_start and inputs.wrench is not None:
             self.law.tare(np.mean(inputs.recent_wrenches, axis=0), inputs.q)
-        self.machine.start(reference, start_time)
 
     def _adopt_moved_arm(self, q: np.ndarray) -> None:
         """While idle, an arm far from its last command was moved or reset from outside

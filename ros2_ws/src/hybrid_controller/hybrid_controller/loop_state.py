@@ -123,6 +123,14 @@ class LoopStateMachine:
         self.state = LoopState.STARTING
         return True
 
+    def starting_now(self) -> bool:
+        """Whether this is the first cycle of a reference started with a start time (one
+        that was due, and has not begun yet)."""
+        if self.start_time is None:
+            return False
+        self.start_time = None  # begun
+        return True
+
     def stop(self) -> None:
         self.following = None
 

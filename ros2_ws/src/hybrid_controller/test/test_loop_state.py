@@ -162,5 +162,6 @@ def test_a_reference_stamped_ahead_holds_until_its_start_time():
     machine.start(two_pose_reference(), start_time=10.0)
     assert machine.before_start(9.998) and machine.state is LoopState.STARTING
     assert not machine.before_start(10.0)  # due: the loop follows from this cycle on
+    assert machine.starting_now() and not machine.starting_now()  # begun once
     machine.start(two_pose_reference())      # no start time: at once
-    assert not machine.before_start(0.0)
+    assert not machine.before_start(0.0) and not machine.starting_now()

@@ -19,6 +19,9 @@ sim:
     tension_limit: 40.0         # N: the episode succeeds only below it
     human_wrench_timeout: 0.1   # sim s: a /human/wrench older than this is let go
     lockstep_timeout: 0.05      # wall s the fast mode waits for a command after each state
+    recorder_progress_topic: /recorder/progress  # fast mode: a recorder to wait for ('': none)
+    recorder_window: 0.5        # sim s a recorder may lag before the sim waits for it
+    recorder_timeout: 2.0       # wall s without its progress: the recorder is not waited for
     force_noise: 2.0            # N, wrist sensor noise (UR10e: about 5 N precision)
     torque_noise: 0.1           # N m
     marker_rate_hz: 20.0        # sim Hz of /sim/belt_markers

@@ -44,6 +44,16 @@ SETTINGS: dict[str, Setting] = {
                                     'long (sim s) after the last one'),
     'lockstep_timeout': Setting('float', 0.0001, 10.0, 'fast mode: wall seconds to wait for a '
                                 'command after each state'),
+    'recorder_progress_topic': Setting('str', description="fast mode: a recorder's progress "
+                                       '(rosgraph_msgs/Clock, the newest sim time it has '
+                                       "taken) to wait for; '' waits for none",
+                                       read_only=True, may_be_empty=True),
+    'recorder_window': Setting('float', 0.01, 10.0, 'fast mode: sim seconds a recorder may lag '
+                               'before the sim waits for it (then until it is within half of '
+                               'that)', read_only=True),
+    'recorder_timeout': Setting('float', 0.1, 60.0, 'fast mode: wall seconds without a progress '
+                                'report after which a recorder is no longer waited for (it '
+                                'died)', read_only=True),
     'force_noise': Setting('float', 0.0, 50.0, 'wrist sensor force noise, standard deviation '
                            '(N)', read_only=True),
     'torque_noise': Setting('float', 0.0, 5.0, 'wrist sensor torque noise, standard deviation '
@@ -65,6 +75,9 @@ class SimConfig:
     tension_limit: float
     human_wrench_timeout: float
     lockstep_timeout: float
+    recorder_progress_topic: str
+    recorder_window: float
+    recorder_timeout: float
     noise: SensorNoise
     marker_rate_hz: float
 
@@ -80,5 +93,7 @@ def build_config(values: dict[str, Any], source: str = 'sim parameters') -> SimC
         tension_limit=values['tension_limit'],
         human_wrench_timeout=values['human_wrench_timeout'],
         lockstep_timeout=values['lockstep_timeout'],
+        recorder_progress_topic=values['recorder_progress_topic'],
+        recorder_window=values['recorder_window'], recorder_timeout=values['recorder_timeout'],
         noise=SensorNoise(values['force_noise'], values['torque_noise']),
         marker_rate_hz=values['marker_rate_hz'])
