@@ -105,20 +105,27 @@ class TaskBoard:
         """The seating motion's gripper points (M, 3), board frame, on this board's target
         pulley, from the grasp point to the goal; consecutive points are joined by straight
         lines (at most `arc_step` of angle round the axis apart)."""
-        target, motion = self.target_pulley, self.seating_motion
-        outward = target.board_p_center[:2] - self.start_pulley.board_p_center[:2]
-        heading = math.atan2(outward[1], outward[0])
+        motion = self.seating_motion
         via = np.array([[v.angle, v.radius, v.height] for v in motion.via])
         rows = [via[:1]]
         for before, after in zip(via[:-1], via[1:]):
             pieces = max(1, math.ceil(abs(after[0] - before[0]) / motion.arc_step - 1e-9))
             fractions = np.linspace(0.0, 1.0, pieces + 1)[1:, None]
             rows.append(before + fractions * (after - before))
-        angle, radius, height = np.vstack(rows).T
-        points = np.column_stack([target.board_p_center[0] + radius * np.cos(heading + angle),
-                                  target.board_p_center[1] + radius * np.sin(heading + angle),
-                                  target.groove_height + height])
-        return np.vstack([self.board_p_grasp, points])
+        return np.vstack([self.board_p_grasp, self.board_p_about_target(np.vstack(rows))])
+
+    def board_p_about_target(self, angle_radius_height: np.ndarray) -> np.ndarray:
+        """Board-frame points (N, 3) from rows of cylindrical coordinates about the target
+        pulley, as the seating motion's via points have them (`SeatingVia`: angle from the
+        direction away from the start pulley, counterclockwise from above; radius from the
+        axis; height above the groove's mid-plane)."""
+        target = self.target_pulley
+        outward = target.board_p_center[:2] - self.start_pulley.board_p_center[:2]
+        heading = math.atan2(outward[1], outward[0])
+        angle, radius, height = np.atleast_2d(np.asarray(angle_radius_height, float)).T
+        return np.column_stack([target.board_p_center[0] + radius * np.cos(heading + angle),
+                                target.board_p_center[1] + radius * np.sin(heading + angle),
+                                target.groove_height + height])
 
     def base_seating_path(self) -> np.ndarray:
         """`board_seating_path` in the robot base frame."""

@@ -61,6 +61,32 @@ def test_seating_path_runs_from_the_grasp_point_round_the_target_to_the_goal():
     assert path[1:, 2].min() == pytest.approx(target.groove_height)
 
 
+def test_points_about_the_target_move_with_the_target_pulley():
+    board = load_task_board()
+    target = board.target_pulley
+    # Angle 0 points away from the start pulley (+x on this board), pi/2 to +y.
+    points = board.board_p_about_target([[0.0, 0.024, 0.0], [math.pi / 2, 0.03, 0.01]])
+    assert points[0] == pytest.approx(target.board_p_center + [0.024, 0.0, target.groove_height])
+    assert points[1] == pytest.approx(target.board_p_center + [0.0, 0.03,
+                                                               target.groove_height + 0.01])
+    # Moved, they keep their radius and height and their angle from the new outward line.
+    moved = board.with_target_offset([0.004, -0.002])
+    shifted = moved.board_p_about_target([[0.0, 0.024, 0.0], [math.pi / 2, 0.03, 0.01]])
+    center = moved.target_pulley.board_p_center
+    outward = center[:2] - moved.start_pulley.board_p_center[:2]
+    heading = math.atan2(outward[1], outward[0])
+    offsets = shifted[:, :2] - center[:2]
+    assert np.linalg.norm(offsets, axis=1) == pytest.approx([0.024, 0.03], abs=1e-12)
+    assert np.arctan2(offsets[:, 1], offsets[:, 0]) - heading == pytest.approx(
+        [0.0, math.pi / 2], abs=1e-12)
+    assert shifted[:, 2] == pytest.approx(points[:, 2], abs=1e-12)
+    # The seating path's via points are these points.
+    via = [[v.angle, v.radius, v.height] for v in moved.seating_motion.via]
+    path = moved.board_seating_path()
+    for point in moved.board_p_about_target(via):
+        assert np.min(np.linalg.norm(path - point, axis=1)) < 1e-12
+
+
 def test_shipped_robot_config_lists_the_driver_joints():
     config = load_robot_config()
     assert config.joint_names == ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint',
