@@ -1,5 +1,9 @@
 """Batch generation of offline paths through randomised waypoints, written as a rosbag2 bag.
 
+Every path of a batch is planned for the board's own target pulley through the seating
+via points, each waypoint drawn uniformly in its tolerance box (`waypoints.*_tolerance`)
+among the points that pass the planner's feasibility checks: the "various waypoints".
+
 Path i of a batch with seed s uses the random stream `default_rng([s, i])`, so a path
 depends only on (seed, i): the batch is reproducible whatever the number of workers or
 the order they finish in. Paths are solved in worker processes (spawned, so a caller
@@ -48,7 +52,9 @@ class PathResult:
     positions: np.ndarray
     gripper_poses: np.ndarray
     forces: np.ndarray
-    solve_time: float
+    solve_time: float            # s, the SCO's
+    waypoint_steps: tuple[int, ...] = ()   # timestep of each waypoint (seating via point)
+    plan_time: float = 0.0       # s, the whole request
 
 
 @dataclass(frozen=True)
@@ -59,6 +65,7 @@ class BatchSummary:
     failures: dict[int, str]
     wall_time: float
     solve_times: list[float]
+    paths: list[PathResult]      # every path's result, in index order
 
 
 # The batch holds results, offered like the planner's latched ~/path: reliable, transient.
@@ -78,12 +85,13 @@ def plan_indexed(planner: OfflinePlanner, q_start: np.ndarray, seed: int,
     """Path `index` of the batch with `seed`: its waypoints drawn from (seed, index)."""
     rng = np.random.default_rng([seed, index])
     try:
-        plan = planner.plan(q_start, waypoints=planner.random_waypoints(rng))
+        plan = planner.plan(q_start, rng=rng)
     except PlanningError as error:
         empty = np.zeros((0,))
         return PathResult(index, False, str(error), empty, empty, empty, empty, 0.0)
     return PathResult(index, plan.success, plan.message, plan.path.times, plan.path.positions,
-                      plan.gripper_poses, plan.forces, plan.solve_time)
+                      plan.gripper_poses, plan.forces, plan.solve_time,
+                      tuple(t for t, _ in plan.waypoints), plan.plan_time)
 
 
 def _plan_in_worker(seed: int, index: int) -> PathResult:
@@ -123,6 +131,7 @@ def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | st
                                       config.hunt_crossley.lam]})}
     failures: dict[int, str] = {}
     solve_times: list[float] = []
+    results: list[PathResult] = []
     written = 0
     with BagWriter(Path(output), custom_metadata=metadata) as bag:
         for topic, msgtype in TOPICS.items():
@@ -131,6 +140,7 @@ def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | st
         def record(result: PathResult, done: int) -> None:
             nonlocal written
             solve_times.append(result.solve_time)
+            results.append(result)
             if result.success:
                 write_path(bag, result, robot.joint_names, robot.base_frame,
                            base_ns + result.index * 1_000_000)
@@ -153,7 +163,7 @@ def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | st
                 for done, future in enumerate(futures, start=1):
                     record(future.result(), done)
     return BatchSummary(Path(output), count, written, failures, time.perf_counter() - started,
-                        solve_times)
+                        solve_times, results)
 
 
 def write_path(bag: BagWriter, result: PathResult, joint_names: tuple[str, ...],

@@ -3,9 +3,12 @@
 `~/plan` (nav_msgs/srv/GetPlan): `start` is the gripper pose to start from (an empty
 frame_id means the robot's current configuration from /joint_states); `goal` is the
 target pulley's pose (its groove centre, in the robot base frame), which may differ from
-the task board's by a few millimetres. The response is the gripper path, each pose stamped
-with its time along the path; an empty path means no plan, and the log says why in one
-line. A successful plan is also published latched: `~/trajectory`
+the task board's by up to 20 mm in the plate plane: the seating via points, the waypoints,
+move with it. The response is the gripper path through them, each pose stamped with its
+time along the path; an empty path means no plan, and the log and /diagnostics say why in
+one line: a request the feasibility checks refuse (`cause` names the check, e.g.
+`goal_force`) is answered at once, before any solving. A successful plan is also
+published latched: `~/trajectory`
 (trajectory_msgs/JointTrajectory, what hybrid_controller follows), `~/path`
 (nav_msgs/Path) and `~/forces` (std_msgs/Float64MultiArray, predicted belt force per
 timestep), with its diagnostics on /diagnostics.
@@ -78,10 +81,12 @@ class PlannerNode(Node):
         self.create_service(Trigger, '~/generate', self._on_generate,
                             callback_group=MutuallyExclusiveCallbackGroup())
         config = self.planner.config
-        self.get_logger().info(f'ready: {len(config.waypoints)} waypoints, force band '
+        self.get_logger().info(f'ready: {len(self.planner.board.seating_motion.via) - 1} '
+                               f'waypoints (the seating via points), force band '
                                f'[{config.force_lower}, {config.force_upper}] N')
 
     def _on_plan(self, request: GetPlan.Request, response: GetPlan.Response):
+        started = time.perf_counter()
         try:
             self.planner.config = self.parameters.config
             q_start = start_configuration(request.start, self.joint_states,
@@ -90,11 +95,15 @@ class PlannerNode(Node):
                                                    self.planner.board.base_T_board[:3, 2])
             plan = self.planner.plan(q_start, base_p_pulley)
         except (PlanningError, RequestError, ConfigError) as error:
-            self.get_logger().error(f'plan refused: {error}')
+            cause = getattr(error, 'cause', 'request')
+            elapsed_ms = (time.perf_counter() - started) * 1e3
+            self.get_logger().error(f'plan refused ({cause}, {elapsed_ms:.1f} ms): {error}')
+            self._publish_diagnostics({'success': False, 'message': f'refused: {error}',
+                                       'cause': cause, 'refused_after_ms': elapsed_ms})
             return response  # an empty path means no plan
         self._publish_diagnostics(plan.diagnostics())
         if not plan.success:
-            self.get_logger().error(f'plan failed: {plan.message}')
+            self.get_logger().error(f'plan failed (solve): {plan.message}')
             return response
         stamp_ns = self.get_clock().now().nanoseconds
         response.plan = path_message(plan.gripper_poses, plan.path.times,

@@ -56,24 +56,29 @@ SETTINGS: dict[str, Setting] = {
     'batch.count': Setting('int', 1, 100000, 'paths per batch'),
     'batch.seed': Setting('int', 0, 2 ** 31 - 1, 'seed of the waypoint randomisation'),
     'batch.workers': Setting('int', 1, 64, 'worker processes'),
-    'batch.spread_x': Setting('float', 0.0, 0.1, 'm, waypoint perturbation half-range'),
-    'batch.spread_y': Setting('float', 0.0, 0.1, 'm'),
-    'batch.spread_z': Setting('float', 0.0, 0.1, 'm'),
-    'batch.force_min_fraction': Setting('float', 0.0, 1.0, 'of the force band'),
-    'batch.force_max_fraction': Setting('float', 0.0, 1.0, 'of the force band'),
     'batch.output_dir': Setting('str', description='directory that receives batch bags'),
-    'waypoints.fractions': Setting('float[]', 0.01, 0.99, 'fraction of the path at which each '
-                                   'via point is reached, strictly increasing'),
-    'waypoints.board_xyz': Setting('float[]', -1.0, 1.0, 'm, gripper via points in the board '
-                                   'frame, x y z of each in turn'),
+    'waypoints.angle_tolerance': Setting('float', 0.0, 0.5, 'rad, how far round the target '
+                                         'pulley a waypoint may lie from its seating via point'),
+    'waypoints.radius_tolerance': Setting('float', 0.0, 0.01, 'm, how far from the via point '
+                                          'radially (from the target axis)'),
+    'waypoints.height_tolerance': Setting('float', 0.0, 0.01, 'm, how far from the via point '
+                                          'in height (above the groove plane)'),
 }
 PACKAGE, NODE = 'belt_planner', 'planner'
 
 
 @dataclass(frozen=True)
-class Waypoint:
-    fraction: float          # of the path, in (0, 1)
-    board_xyz: np.ndarray    # gripper point, board frame (m)
+class ViaTolerance:
+    """The box about each seating via point (cylindrical coordinates about the target
+    pulley) in which its waypoint may lie: a batch path draws it there, a plan takes the
+    point of the box nearest the via point that the belt model can pass in tension."""
+    angle: float    # rad
+    radius: float   # m
+    height: float   # m
+
+    @property
+    def half_widths(self) -> np.ndarray:
+        return np.array([self.angle, self.radius, self.height])
 
 
 @dataclass(frozen=True)
@@ -90,8 +95,6 @@ class BatchSettings:
     count: int
     seed: int
     workers: int
-    spread: np.ndarray                 # (3,) m
-    force_fractions: tuple[float, float]
     output_dir: str
 
 
@@ -109,20 +112,8 @@ class PlannerConfig:
     max_tilt: float
     tolerances: Tolerances
     solver: SolverSettings
-    waypoints: tuple[Waypoint, ...]
+    via_tolerance: ViaTolerance
     batch: BatchSettings
-
-
-def read_waypoints(values: dict, source: str) -> tuple[Waypoint, ...]:
-    fractions, flat = values['waypoints.fractions'], values['waypoints.board_xyz']
-    if not fractions or len(flat) != 3 * len(fractions):
-        raise ConfigError(source, 'waypoints.board_xyz', f'must hold 3 numbers for each of the '
-                          f'{len(fractions)} fractions, got {len(flat)}')
-    if list(fractions) != sorted(fractions) or len(set(fractions)) != len(fractions):
-        raise ConfigError(source, 'waypoints.fractions', f'must strictly increase, got '
-                          f'{list(fractions)}')
-    return tuple(Waypoint(fraction=float(fraction), board_xyz=np.array(flat[3 * i:3 * i + 3]))
-                 for i, fraction in enumerate(fractions))
 
 
 def build_config(values: dict[str, float | int | str | list],
@@ -138,8 +129,6 @@ def build_config(values: dict[str, float | int | str | list],
                       f'({values["force.upper"]} N)')
     if values['collision.d_check'] <= values['collision.d_safe']:
         raise problem('collision.d_check', 'must exceed collision.d_safe')
-    if values['batch.force_min_fraction'] > values['batch.force_max_fraction']:
-        raise problem('batch.force_min_fraction', 'exceeds batch.force_max_fraction')
     solver_keys = [name.split('.')[1] for name in SETTINGS if name.startswith('solver.')]
     try:
         solver = SolverSettings(**{key: values[f'solver.{key}'] for key in solver_keys})
@@ -160,14 +149,12 @@ def build_config(values: dict[str, float | int | str | list],
         max_tilt=float(values['orientation.max_tilt']),
         tolerances=Tolerances(**{key: float(values[f'tolerances.{key}'])
                                  for key in ('waypoint', 'goal', 'force', 'collision', 'tilt')}),
-        solver=solver, waypoints=read_waypoints(values, source),
+        solver=solver,
+        via_tolerance=ViaTolerance(**{key: float(values[f'waypoints.{key}_tolerance'])
+                                      for key in ('angle', 'radius', 'height')}),
         batch=BatchSettings(
             count=int(values['batch.count']), seed=int(values['batch.seed']),
             workers=int(values['batch.workers']),
-            spread=np.array([values['batch.spread_x'], values['batch.spread_y'],
-                             values['batch.spread_z']], dtype=float),
-            force_fractions=(float(values['batch.force_min_fraction']),
-                             float(values['batch.force_max_fraction'])),
             output_dir=str(values['batch.output_dir'])))
 
 

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
 
-from belt_common.kinematics import IkOptions, Kinematics
+from belt_common.kinematics import Kinematics
 from belt_description.task_board import TaskBoard
 from belt_planner.belt_model import BeltModel
 from belt_planner.planner_config import PlannerConfig
@@ -43,7 +43,16 @@ COEFFICIENTS = {'waypoint': 100.0, 'goal': 100.0, 'orientation': 10.0, 'collisio
 
 
 class PlanningError(ValueError):
-    """The request cannot be planned (bad input, unreachable goal); says why in one line."""
+    """The request cannot be planned; says why in one line, with the numbers.
+
+    `cause` names the check that refused it: 'request' (malformed input, settings),
+    'target_region', 'goal_force', 'via_force', 'start_collision', 'start_force',
+    'workspace', 'reach', 'via_collision', 'goal_collision'.
+    """
+
+    def __init__(self, message: str, cause: str = 'request') -> None:
+        super().__init__(message)
+        self.cause = cause
 
 
 @dataclass(frozen=True)
@@ -53,6 +62,8 @@ class BeltTask:
     waypoints: tuple[tuple[int, np.ndarray], ...]     # (timestep, base_p_gripper)
     base_p_goal: np.ndarray                           # gripper point at the last timestep
     board: TaskBoard                                  # with the target pulley where asked
+    via: np.ndarray | None = None    # (K, 3) the waypoints as [angle, radius, height] about
+    #                                  the target pulley (None: waypoints given directly)
 
 
 @dataclass
@@ -83,10 +94,35 @@ class PathEvaluator:
             for p in collision_model.collisionPairs]
         self.pair_joints = [collision_model.geometryObjects[p.first].parentJoint
                             for p in collision_model.collisionPairs]
+        self.active = list(range(len(self.pair_names)))   # the pairs measured (see focus)
 
     def reset(self) -> None:
-        """Forget coal's warm-start guesses, so a solve depends on its inputs only."""
+        """Forget coal's warm-start guesses and any focus, so a solve depends on its inputs
+        only and every pair is measured."""
         self.collision_data = self.collision_model.createData()
+        self.active = list(range(len(self.pair_names)))
+
+    def focus(self, Q: np.ndarray, margin: float) -> None:
+        """Measure from now on only the pairs that come within `margin` of each other
+        somewhere along Q (a seed path): a broad phase. Most robot/board pairs (the upper
+        arm and the far pulley, say) stay tens of centimetres apart, and reading their
+        distances cost the optimiser more than computing them. The verifier measures every
+        pair, so a pair that the optimiser's path brings closer than this never passes."""
+        self.reset()
+        nearest = np.full(len(self.pair_names), np.inf)
+        for q in Q:
+            self._place(q)
+            pin.computeDistances(self.collision_model, self.collision_data)
+            nearest = np.minimum(nearest, [r.min_distance
+                                           for r in self.collision_data.distanceResults])
+        self.active = [int(index) for index in np.flatnonzero(nearest < margin)]
+        for index in np.flatnonzero(nearest >= margin):
+            self.collision_data.deactivateCollisionPair(int(index))
+
+    def _place(self, q: np.ndarray) -> None:
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateGeometryPlacements(self.model, self.data, self.collision_model,
+                                     self.collision_data)
 
     def evaluate(self, Q: np.ndarray, jacobians: bool, d_check: float) -> PathState:
         T, dof = Q.shape
@@ -111,13 +147,14 @@ class PathEvaluator:
                 jac_z_axis[t] = -pin.skew(z_axes[t]) @ frame_jacobian[3:]
             pin.updateGeometryPlacements(model, data, self.collision_model,
                                          self.collision_data)
-            pin.computeDistances(self.collision_model, self.collision_data)
+            # The nearest of the measured pairs (pinocchio returns its index).
+            nearest = pin.computeDistances(self.collision_model, self.collision_data)
             results = self.collision_data.distanceResults
-            distances = np.array([r.min_distance for r in results])
-            nearest = int(np.argmin(distances))
-            min_distance[t], step_contacts = distances[nearest], []
+            min_distance[t], step_contacts = results[nearest].min_distance, []
             closest.append(self.pair_names[nearest])
-            for index in np.flatnonzero(distances < d_check):
+            for index in self.active:
+                if results[index].min_distance >= d_check:
+                    continue
                 gradient = None
                 if jacobians:
                     result = results[int(index)]
@@ -129,7 +166,7 @@ class PathEvaluator:
                     # The normal points from the robot to the board: moving the robot's
                     # witness point along it closes the gap.
                     gradient = -result.normal @ witness_jacobian
-                step_contacts.append((float(distances[index]), gradient))
+                step_contacts.append((float(results[index].min_distance), gradient))
             contacts.append(step_contacts)
         return PathState(positions, z_axes, jac_position, jac_z_axis, contacts, min_distance,
                          closest)
@@ -248,24 +285,8 @@ class BeltPathProblem:
         blocks.append(block('force', False, force_rows, config.tolerances.force))
         return blocks
 
-    def seed(self, ik_options: IkOptions = IkOptions(restarts=8)) -> np.ndarray:
-        """Joint-space polyline through IK solutions of the waypoints and the goal."""
-        kinematics = self.evaluator.kinematics
-        rotation = kinematics.frame_pose(self.task.q_start)[:3, :3]
-        knots, configurations, q = [0], [self.task.q_start], self.task.q_start
-        targets = list(self.task.waypoints) + [(self.T - 1, self.task.base_p_goal)]
-        for index, (t, point) in enumerate(targets):
-            target = np.eye(4)
-            target[:3, :3], target[:3, 3] = rotation, point
-            result = kinematics.solve_ik(target, q, options=ik_options)
-            if not result.success:
-                what = 'goal' if index == len(targets) - 1 else f'waypoint {index}'
-                raise PlanningError(f'{what} {np.round(point, 4).tolist()} is unreachable with '
-                                    f'the tool pointing down: {result.message}')
-            q = result.q
-            knots.append(t)
-            configurations.append(q)
-        configurations = np.array(configurations)
+    def polyline(self, knots: list[int], configurations: np.ndarray) -> np.ndarray:
+        """(T, dof) joint-space polyline through configurations at timesteps `knots`."""
         steps = np.arange(self.T)
         return np.column_stack([np.interp(steps, knots, configurations[:, j])
                                 for j in range(self.dof)])

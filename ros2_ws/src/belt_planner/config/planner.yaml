@@ -38,19 +38,17 @@ planner:
       max_penalty_increases: 5
       max_iterations: 50
       min_approx_improve: 0.0001
-    # Gripper via points, board frame, each reached at a fraction of the path: over the far
-    # side of the target pulley, then down beside it, both with the belt in tension.
+    # The waypoints are the task's seating via points (task_board.yaml, task.seating_motion,
+    # read through TaskBoard): about the target pulley, so they move with it. Each may lie in
+    # a box of these half-widths about its via point; a batch path draws it there (the
+    # "various waypoints"), a plan takes the nearest point of the box the belt model passes
+    # in the force band. The last via point is the goal, which is not moved.
     waypoints:
-      fractions: [0.45, 0.75]          # of the path, strictly increasing in (0, 1)
-      board_xyz: [0.0794, 0.0, 0.080,  # m, x y z of each via point in turn
-                  0.0873, 0.0, 0.046]
+      angle_tolerance: 0.1     # rad round the target pulley's axis
+      radius_tolerance: 0.001  # m from its axis
+      height_tolerance: 0.001  # m above its groove plane
     batch:                     # `~/generate` and `generate_paths`
       count: 100
       seed: 0
       workers: 2
-      spread_x: 0.010          # m, uniform half-range of the waypoint perturbation
-      spread_y: 0.015
-      spread_z: 0.012
-      force_min_fraction: 0.2  # each perturbed waypoint is moved radially until the belt
-      force_max_fraction: 0.6  # force is this fraction of the way up the band
       output_dir: offline_paths
