@@ -126,12 +126,11 @@ def where_it_failed(run: dict, reference: dict) -> list[dict]:
     if not places:
         reasons = []
         if not run['peak_tension_ok']:
-            reasons.append(f'peak tension {run["peak_tension_n"]} N over the limit')
+            reasons.append('peak tension over the limit')   # the value: `peak_tension_n`
         if not run['loops_other']:
             reasons.append('off the large pulley')
         if not reasons:
-            reasons.append(f'belt {run["max_height_off_groove_plane_mm"]} mm off the '
-                           f'groove plane')
+            reasons.append('belt off the groove plane')  # `max_height_off_groove_plane_mm`
         places.append({'strand': None, 'reason': '; '.join(reasons)})
     return places
 

@@ -145,17 +145,22 @@ def main(argv: list[str] | None = None) -> int:
     offsets = grid_offsets(args.grid_step * 1e-3)
     refusal_ms, causes, plan_times, passed, failures, feasible = [], collections.Counter(), \
         [], [], [], []
+    # CPU seconds of this process beside the wall clock: on a loaded machine they are the
+    # nearer estimate of what a quiet one measures.
+    refusal_cpu_ms, plan_cpu = [], []
     for index, offset in enumerate(offsets):
         target = base_p_pulley + board.base_T_board[:3, :3] @ np.append(offset, 0.0)
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.process_time()
         try:
             plan = planner.plan(home, target, rng=np.random.default_rng([1, index]))
         except PlanningError as error:
             refusal_ms.append((time.perf_counter() - started) * 1e3)
+            refusal_cpu_ms.append((time.process_time() - cpu) * 1e3)
             causes[error.cause] += 1
             continue
         feasible.append((index, target))
         plan_times.append(plan.plan_time)
+        plan_cpu.append(time.process_time() - cpu)
         passed.append(plan.success)
         if not plan.success:
             failures.append({'offset_mm': np.round(offset * 1e3, 2).tolist(),
@@ -199,8 +204,12 @@ def main(argv: list[str] | None = None) -> int:
         'failures': failures,
         'infeasible_refusal_ms_p99': float(np.percentile(refusal_ms, 99)) if refusal_ms else 0.0,
         'infeasible_refusal_ms_max': float(max(refusal_ms, default=0.0)),
+        'infeasible_refusal_cpu_ms_p99': float(np.percentile(refusal_cpu_ms, 99))
+        if refusal_cpu_ms else 0.0,
         'median_s': float(np.median(plan_times)),
         'p90_s': float(np.percentile(plan_times, 90)),
+        'median_cpu_s': float(np.median(plan_cpu)),
+        'p90_cpu_s': float(np.percentile(plan_cpu, 90)),
         'baseline_tasks': len(slsqp_times),
         'sco_median_solve_s': float(np.median(sco_times)),
         'baseline_median_s': float(np.median(slsqp_times)),

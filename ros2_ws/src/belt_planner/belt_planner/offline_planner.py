@@ -9,13 +9,14 @@ fails a check is refused with a PlanningError naming the check (`cause`) and the
    board's (`target_region`);
 3. the belt held at the goal, on the board with that pulley, pulls within the force band
    (`goal_force`): outside it no path can end at the goal;
-4. the start is clear of the board and holds the belt within the band (`start_collision`,
-   `start_force`);
-5. each waypoint (a seating via point, `seating_waypoints`) has a point in its tolerance
+4. each waypoint (a seating via point, `seating_waypoints`) has points in its tolerance
    box where the belt pulls within the band (`via_force`), over the plate and above it
-   (`workspace`), reachable with the tool as at the start (`reach`) and clear of the
-   board (`via_collision`); the goal is reachable and clear too (`reach`,
-   `goal_collision`).
+   (`workspace`);
+5. the start is clear of the board and holds the belt within the band (`start_collision`,
+   `start_force`);
+6. one of each waypoint's points in the band is reachable with the tool as at the start
+   (`reach`) and clear of the board (`via_collision`); the goal is reachable and clear too
+   (`reach`, `goal_collision`).
 Only a request that passes is solved: the SCO from seeds in turn (the inverse kinematics
 of the seating curve through the waypoints, then the joint-space polyline through the
 waypoints' configurations) until one returns a path the independent verifier accepts.
@@ -254,15 +255,12 @@ class OfflinePlanner:
                           f'{self.config.d_safe * 1000:g} mm')
         return result.q, ''
 
-    def choose_waypoint(self, index: int, nominal: np.ndarray, candidates: np.ndarray,
-                        board: TaskBoard, evaluator: PathEvaluator, belt: BeltModel,
-                        base_R_tool: np.ndarray, q_before: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray]:
-        """The first candidate (angle, radius, height) of waypoint `index` that passes the
-        force band, workspace, reach and collision checks, and its configuration."""
-        board_p = board.board_p_about_target(candidates)
-        force = self.config.hunt_crossley.force(belt.state(self.to_base(board, board_p))
-                                                .elongation)
+    def waypoint_candidates(self, index: int, nominal: np.ndarray, candidates: np.ndarray,
+                            board_p: np.ndarray, force: np.ndarray, board: TaskBoard
+                            ) -> tuple[str, np.ndarray, np.ndarray]:
+        """Waypoint `index`'s label and its candidates (angle, radius, height) where the
+        model's belt pulls within the band (`force` at each), over the plate, with their
+        board points; the checks that need no kinematics, made for every waypoint first."""
         label = (f'waypoint {index} (seating via point [{nominal[0]:.3f} rad, '
                  f'{nominal[1] * 1000:.1f} mm, {nominal[2] * 1000:.1f} mm])')
         in_band = self.band_violation(force) <= 0.0
@@ -276,8 +274,15 @@ class OfflinePlanner:
                                 f'workspace (over the plate, above its surface), e.g. '
                                 f'{np.round(board_p[in_band][0], 4).tolist()} (board frame)',
                                 'workspace')
+        return label, candidates[usable], board_p[usable]
+
+    def choose_waypoint(self, label: str, candidates: np.ndarray, board_p: np.ndarray,
+                        board: TaskBoard, evaluator: PathEvaluator, base_R_tool: np.ndarray,
+                        q_before: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The first of a waypoint's usable candidates that is reachable and clear of the
+        board, and its configuration."""
         reasons = []
-        for candidate in np.flatnonzero(usable)[:IK_TRIES]:
+        for candidate in range(min(len(candidates), IK_TRIES)):
             q, reason = self.reach(board, evaluator, base_R_tool, board_p[candidate], q_before)
             if q is not None:
                 return candidates[candidate], q
@@ -298,6 +303,19 @@ class OfflinePlanner:
         board = self.board.with_target_offset(offset) if np.any(offset) else self.board
         belt = BeltModel(board)
         self.check_goal_force(board, belt, offset)
+        via = seating_via(board)
+        tolerance = self.config.via_tolerance
+        candidates = [grid_candidates(nominal, tolerance) if rng is None
+                      else random_candidates(nominal, tolerance, rng, RANDOM_CANDIDATES)
+                      for nominal in via[:-1]]
+        # One call of the belt model for every candidate of every waypoint.
+        board_p = board.board_p_about_target(np.vstack(candidates))
+        force = self.config.hunt_crossley.force(belt.state(self.to_base(board, board_p))
+                                                .elongation)
+        ends = np.cumsum([len(c) for c in candidates])[:-1]
+        usable = [self.waypoint_candidates(index, nominal, points, board_points, forces, board)
+                  for index, (nominal, points, board_points, forces) in enumerate(zip(
+                      via[:-1], candidates, np.split(board_p, ends), np.split(force, ends)))]
         # Only now the collision model, which takes longer to build than the checks above.
         board, evaluator = self.board_with_offset(offset)
         belt = BeltModel(board)
@@ -305,13 +323,9 @@ class OfflinePlanner:
         self.check_start(q_start, evaluator, belt)
         base_T_start = self.kinematics.frame_pose(q_start)
         base_R_tool = base_T_start[:3, :3]
-        via = seating_via(board)
         chosen, configurations, q = [], [], q_start
-        for index, nominal in enumerate(via[:-1]):
-            candidates = (grid_candidates(nominal, self.config.via_tolerance) if rng is None
-                          else random_candidates(nominal, self.config.via_tolerance, rng,
-                                                 RANDOM_CANDIDATES))
-            point, q = self.choose_waypoint(index, nominal, candidates, board, evaluator, belt,
+        for label, candidates, board_p in usable:
+            point, q = self.choose_waypoint(label, candidates, board_p, board, evaluator,
                                             base_R_tool, q)
             chosen.append(point)
             configurations.append(q)

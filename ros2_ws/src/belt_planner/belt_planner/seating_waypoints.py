@@ -34,14 +34,22 @@ def seating_via(board: TaskBoard) -> np.ndarray:
     return np.array([[v.angle, v.radius, v.height] for v in board.seating_motion.via])
 
 
-def grid_candidates(via: np.ndarray, tolerance: ViaTolerance,
-                    steps: int = GRID_STEPS) -> np.ndarray:
-    """Points of the box about one via point (3,), nearest first (in box-normalised units;
-    the via point itself first). A zero half-width keeps that coordinate."""
+def _unit_grid(steps: int) -> np.ndarray:
+    """The grid of the unit box, nearest the centre first (ties in a fixed order)."""
     axes = np.linspace(-1.0, 1.0, steps)
     unit = np.stack(np.meshgrid(axes, axes, axes, indexing='ij'), axis=-1).reshape(-1, 3)
-    order = np.lexsort((unit[:, 2], unit[:, 1], unit[:, 0], np.sum(unit ** 2, axis=1)))
-    points = via + unit[order] * tolerance.half_widths
+    return unit[np.lexsort((unit[:, 2], unit[:, 1], unit[:, 0], np.sum(unit ** 2, axis=1)))]
+
+
+UNIT_GRID = _unit_grid(GRID_STEPS)
+
+
+def grid_candidates(via: np.ndarray, tolerance: ViaTolerance) -> np.ndarray:
+    """Points of the box about one via point (3,), nearest first (in box-normalised units;
+    the via point itself first). A zero half-width keeps that coordinate."""
+    points = via + UNIT_GRID * tolerance.half_widths
+    if np.all(tolerance.half_widths > 0.0):
+        return points
     _, first = np.unique(points, axis=0, return_index=True)  # zero half-widths repeat points
     return points[np.sort(first)]
 
