@@ -154,7 +154,8 @@ def _via_box_excess(board: TaskBoard, base_points: np.ndarray,
     angle = np.arctan2(offset[:, 1], offset[:, 0]) - np.arctan2(outward[1], outward[0])
     angle_error = np.abs(np.angle(np.exp(1j * (angle - via[:, 0]))))
     radius = np.linalg.norm(offset, axis=1)
-    box, reach = config.via_tolerance, config.tolerances.waypoint
+    # The box grown by how far a path may miss a waypoint (the waypoint check's distance).
+    box, reach = config.via_tolerance, np.sqrt(3.0) * config.tolerances.waypoint
     return np.max(np.column_stack([
         (angle_error - box.angle) * radius - reach,
         np.abs(radius - via[:, 1]) - box.radius - reach,

@@ -236,3 +236,20 @@ def test_too_few_timesteps_for_the_waypoints_are_refused(planner):
     with pytest.raises(PlanningError, match='need more than 6 timesteps'):
         OfflinePlanner(config, planner.kinematics, planner.board).plan(
             planner.kinematics.config.home)
+
+
+def test_the_verifier_refuses_a_path_that_misses_the_seating_via_points(planner):
+    # A nominal path judged against a board whose target pulley sits 8 mm to the side: its
+    # waypoints are then outside the boxes of that board's seating via points.
+    kinematics, config = Kinematics(), planner.config
+    home = kinematics.config.home
+    plan = planner.plan(home)
+    task = planner.check(home).task
+    for offset, passes in (((0.0, 0.0), True), ((0.0, 0.008), False)):
+        board = load_task_board().with_target_offset(offset)
+        check = verify_path(plan.path, dataclasses.replace(task, board=board), kinematics,
+                            build_collision_model(kinematics, board), BeltModel(board), config)
+        assert check.passed == passes, check.failures()
+        if not passes:
+            assert check.violations['via_box'] > 2e-3 and 'via_box violated by' in ' '.join(
+                check.failures())
