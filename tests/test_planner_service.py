@@ -107,12 +107,14 @@ def test_every_offset_gets_a_path_through_the_via_points_or_an_immediate_named_r
     config = load_planner_config()
     start = kinematics.frame_pose(kinematics.config.home)
     statuses: list[DiagnosticStatus] = []
-    ros_node.create_subscription(
+    subscription = ros_node.create_subscription(
         DiagnosticArray, '/diagnostics',
         lambda m: statuses.extend(s for s in m.status if s.name == 'planner: last plan'), 10)
     planner = NodeProcess('belt_planner', 'planner', log_path=tmp_path / 'planner.log').start()
     outcomes = []
     try:
+        # The first answer's status must not go out before the subscription has matched.
+        assert wait_until(lambda: subscription.get_publisher_count() > 0, 30.0, ros_node)
         for offset_mm in OFFSETS_MM:
             offset = np.array(offset_mm) * 1e-3
             board = nominal.with_target_offset(offset)
