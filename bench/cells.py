@@ -7,7 +7,8 @@ episodes (offline paths 0-7, the simulated person correcting every second one, t
 201-208: below the held-out ranges) run on one cell and again on two, each cell a worker
 process with its graph on a ROS domain of its own. Reports the episodes per minute of wall
 time of both, the speed-up of two cells over one (the in-run baseline), and whether both
-gave identical outcomes and tensions. The load average is reported beside them.
+gave identical outcomes and tensions (to 1e-9 relative). The load average is reported
+beside them.
 """
 
 from __future__ import annotations
@@ -51,6 +52,14 @@ def outcome(record: dict) -> tuple:
     return (record['success'], record['peak_tension_n'], record['metrics']['tension_n'])
 
 
+def largest_difference(one: dict, two: dict) -> float:
+    """The largest relative difference of the episodes' tensions on 1 and on 2 cells (an
+    episode started at another sim time differs in its last bits only; see
+    tests/test_cells.py)."""
+    return max(abs(a - b) / max(abs(a), abs(b), 1e-12)
+               for s in SPECS for a, b in zip(outcome(one[s.id])[1:], outcome(two[s.id])[1:]))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', type=Path, required=True)
@@ -68,7 +77,9 @@ def main() -> int:
         'episodes_per_min_1': round(60.0 * len(one) / one_s, 2),
         'episodes_per_min_2': round(60.0 * len(two) / two_s, 2),
         'speedup_2_cells': round(one_s / two_s, 3),
-        'identical': all(outcome(one[s.id]) == outcome(two[s.id]) for s in SPECS),
+        'identical': (all(one[s.id]['success'] == two[s.id]['success'] for s in SPECS)
+                      and largest_difference(one, two) <= 1e-9),
+        'largest_relative_difference': largest_difference(one, two),
         'wall_s_1': round(one_s, 1), 'wall_s_2': round(two_s, 1),
         'load_average_before': [round(x, 2) for x in load_before],
         'load_average_after': [round(x, 2) for x in os.getloadavg()],

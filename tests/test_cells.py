@@ -52,6 +52,14 @@ def outcome(record: dict) -> tuple:
             metrics['tension_n'], metrics['elongation_m'], record['correction_rms_mm'])
 
 
+def same(a: tuple, b: tuple) -> bool:
+    """The same outcome: the verdicts equal, the figures to 1e-9 relative. (Not to the last
+    bit: an episode that starts at another sim time computes its times from other numbers,
+    which differ in their last bits; anything the belt grew from a real difference would be
+    far larger.)"""
+    return a[:2] == b[:2] and a[2:] == pytest.approx(b[2:], rel=1e-9, abs=1e-12)
+
+
 @pytest.mark.timeout(900)
 def test_one_cell_two_cells_and_ray_give_the_same_episodes(planned, tmp_path):
     one = run_on(LocalCells, planned, tmp_path / 'one', count=1)
@@ -59,8 +67,13 @@ def test_one_cell_two_cells_and_ray_give_the_same_episodes(planned, tmp_path):
     on_ray = run_on(RayCells, planned, tmp_path / 'ray', count=2, address='local')
     assert set(one) == set(two) == set(on_ray) == {spec.id for spec in SPECS}
     for spec in SPECS:
-        assert outcome(one[spec.id]) == outcome(two[spec.id]) == outcome(on_ray[spec.id]), \
-            spec.id
+        outcomes = [outcome(records[spec.id]) for records in (one, two, on_ray)]
+        assert same(outcomes[0], outcomes[1]) and same(outcomes[0], outcomes[2]), \
+            (spec.id, outcomes)
+        # Every step waited for its command and its push: none was taken without.
+        for records in (one, two, on_ray):
+            metrics = records[spec.id]['metrics']
+            assert metrics['lockstep_misses'] == 0 and metrics['human_lockstep_misses'] == 0
     # Two cells ran the two episodes, one each (each started its own graph on its domain).
     assert {record['cell'] for record in two.values()} == {0, 1}
     assert {record['cell'] for record in on_ray.values()} == {0, 1}

@@ -49,7 +49,9 @@ def trained_policy(path):
                                      start_spread=0.005)
     demonstrations = synthetic.demonstrations(task, 12, seed=5)
     config = load_policy_config().replace('model', hidden_layers=(64, 64, 64))
-    config = config.replace('training', max_epochs=100)
+    # 200 epochs: at 100 the phase-aware policy still ended 2.6-3.6 mm from the goal (from
+    # starts within 1 mm of home), at 200 0.2-1.0 mm; a second either way.
+    config = config.replace('training', max_epochs=200)
     policy, _ = train(demonstrations[:10], demonstrations[10:],
                       board.base_T_pulley(board.target)[:3, 3], config, progress=False)
     policy.save(path)

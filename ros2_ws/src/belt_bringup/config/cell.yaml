@@ -13,6 +13,10 @@ sim:
     stiffness_spread: 0.05
     damping_spread: 0.1
     friction_spread: 0.1
+    # Two cells on two cores: a controller or operator may wait for the CPU far longer than
+    # the default 50 ms, and a step taken without its command or push would make the
+    # episode depend on the load. A dead node is seen by the graph's watch instead.
+    lockstep_timeout: 2.0
 hybrid_controller:
   ros__parameters:
     use_sim_time: true
@@ -38,7 +42,7 @@ hybrid_controller:
 operator:
   ros__parameters:
     use_sim_time: true
-    intention: seating
+    intention: correcting
     topics:
       reference: /experiment/reference
     # A firm hand: with the handle the belt does not pull against the person, so a small

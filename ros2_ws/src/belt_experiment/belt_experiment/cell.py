@@ -8,8 +8,10 @@ planner; logs go to `<log_dir>/<node>.log`. An episode, all through the graph:
 `output_dir` and `episode.*` metadata; `/sim/reset` (the arm back at the start, the belt
 looped on the large pulley and held); 0.6 s of sim time for the controller's wrench tare;
 `/recorder/start`; the reference (an offline path, or the policy server's path for the
-nominal target pulley) published latched on `/experiment/reference`; its duration plus
-`settle_before_release`; `/sim/grasp false`; `settle_after_release`; `/sim/evaluate`;
+nominal target pulley) published latched on `/experiment/reference`, stamped to start
+START_DELAY after the reset; the sim's release scheduled at its end plus
+`settle_before_release`, and its hold `settle_after_release` later (all on sim time, so an
+episode is the same whatever the client's latency); `/sim/evaluate` at the hold;
 `episode.outcome`; `/recorder/stop`. The episode's record (a dict, saved as JSON by the
 caller) holds its spec, outcome, metrics, truth, bag and the correction's size.
 """
@@ -17,6 +19,7 @@ caller) holds its spec, outcome, metrics, truth, bag and the correction's size.
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -158,15 +161,18 @@ class Cell:
             duration = client.publish_reference(restamped(reference, start))
         else:
             outcome = refusal
+        release_at = start + _milliseconds(duration + timing.settle_before_release)
+        hold_at = release_at + _milliseconds(timing.settle_after_release)
+        client.set_parameters('sim', {'schedule.release_at': release_at,
+                                      'schedule.hold_at': hold_at})
         client.trigger('/recorder/start')
         if reference is not None:
             client.wait_sim_time(start + 0.1, timing.wall_timeout, 'the reference start')
             client.wait_following(timing.service_timeout)
-        client.wait_sim_time(start + duration + timing.settle_before_release,
-                             timing.wall_timeout, f'episode {spec.id}: following the reference')
-        client.set_bool('/sim/grasp', False)
-        client.wait_sim_time(client.sim_now() + timing.settle_after_release,
-                             timing.wall_timeout, f'episode {spec.id}: settling after release')
+        client.wait_sim_time(release_at, timing.wall_timeout,
+                             f'episode {spec.id}: following the reference')
+        client.wait_sim_time(hold_at, timing.wall_timeout,
+                             f'episode {spec.id}: settling after release')
         metrics = json.loads(client.trigger('/sim/evaluate', require=False))
         success = bool(metrics['success']) and reference is not None
         client.set_parameters('recorder', {'episode.outcome':
@@ -180,6 +186,12 @@ class Cell:
                 'reference_duration_s': duration, 'truth': reset['truth'],
                 'metrics': metrics, 'bag': str(bag), 'recorder': report,
                 **correction_size(read_episode_bag(bag)['correction'])}
+
+
+def _milliseconds(seconds: float) -> float:
+    """`seconds` rounded up to a whole ms: episode times that come out the same numbers
+    whatever sim time the episode starts at."""
+    return math.ceil(round(seconds * 1000.0, 6)) / 1000.0
 
 
 def restamped(path: PathMessage, start_s: float) -> PathMessage:

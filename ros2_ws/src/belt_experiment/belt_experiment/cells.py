@@ -69,6 +69,19 @@ def domain_base() -> int:
     return int(os.environ.get('ROS_DOMAIN_ID', '0'))
 
 
+# A cell keeps one core busy: its nodes' numerical libraries each on one thread. That also
+# makes their arithmetic the same on every pool (Ray sets one thread for its workers, a
+# local process would take one per core, and a sum split over threads comes out different
+# in its last bits, which the belt's contacts grow into another episode).
+SINGLE_THREADED = {'OMP_NUM_THREADS': '1', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
+
+
+def _enter_cell_environment(domain: int) -> None:
+    """The environment this process's cell's nodes inherit (before rclpy.init)."""
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    os.environ.update(SINGLE_THREADED)
+
+
 def _describe(error: BaseException) -> str:
     return str(error) or type(error).__name__
 
@@ -100,7 +113,7 @@ def _run_cell(settings: CellSettings, index: int, specs: Iterable[EpisodeSpec],
 
 def _worker_main(settings: CellSettings, index: int, domain: int, tasks, results) -> None:
     """A local worker process: one cell on ROS domain `domain`."""
-    os.environ['ROS_DOMAIN_ID'] = str(domain)  # before rclpy.init; its nodes inherit it
+    _enter_cell_environment(domain)
 
     def specs():
         while (spec := tasks.get()) is not None:
@@ -157,7 +170,7 @@ class CellActor:
 
     def __init__(self, settings: CellSettings, index: int, domain: int,
                  inputs: dict[str, bytes] | None) -> None:
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        _enter_cell_environment(domain)
         self.index, self.local = index, inputs is not None
         if self.local:
             # A directory of this node's own: the run's inputs written there, bags too.

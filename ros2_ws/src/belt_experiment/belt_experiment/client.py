@@ -1,6 +1,6 @@
 """The experiment's ROS side: one client node that drives the graph as a user would.
 
-It calls the nodes' services (sim reset/grasp/evaluate, recorder start/stop, controller
+It calls the nodes' services (sim reset/evaluate, recorder start/stop, controller
 stop, planner batch, policy paths), sets their parameters through the standard
 `set_parameters` services, publishes the reference the controller follows (latched, on
 `/experiment/reference`) and keeps the sim time from `/clock`. Every wait also watches the
@@ -19,7 +19,7 @@ from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Path as PathMessage
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import SetBool, Trigger
+from std_srvs.srv import Trigger
 
 from belt_common.messages import time_to_nanoseconds
 from belt_common.qos import LATCHED_QOS, STATE_SUBSCRIBER_QOS
@@ -94,12 +94,6 @@ class ExperimentClient(Node):
         response = self.call(Trigger, name, Trigger.Request(), timeout)
         if require and not response.success:
             raise GraphError(f'{name}: {response.message}')
-        return response.message
-
-    def set_bool(self, name: str, value: bool) -> str:
-        response = self.call(SetBool, name, SetBool.Request(data=value))
-        if not response.success:
-            raise GraphError(f'{name} {value}: {response.message}')
         return response.message
 
     def set_parameters(self, node: str, values: dict[str, object]) -> None:

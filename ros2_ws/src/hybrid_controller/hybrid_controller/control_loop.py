@@ -41,6 +41,7 @@ IDLE_RESYNC_ANGLE = 0.02  # rad: far more than the servo's tracking error while 
 # diagnostics, say) makes the loop wait: at most about this long.
 GIL_SWITCH_INTERVAL = 1e-4  # s
 LOCKSTEP_WAIT = 0.5  # s without a joint state after which a lockstep cycle runs anyway
+STEP_INPUTS_WAIT = 0.2  # s a lockstep cycle waits for its step's wrench and guidance force
 
 
 class ControlLoop:
@@ -61,6 +62,7 @@ class ControlLoop:
         self.sim_time = sim_time
         self._clock, self._context, self._logger = clock, context, logger
         self._cycle_count = 0
+        self._cycled_stamp_ns = -1  # sim time: the stamp of the state last cycled on
         self._last_logged: dict[str, float] = {}
         self._cpu_latency = CpuLatencyRequest(config.cpu_dma_latency_us)
         # The executor's thread: below the loop and the state publisher, but above every
@@ -149,13 +151,25 @@ class ControlLoop:
     def _cycle(self, now: float) -> bool:
         """One cycle of the loop; whether the law stepped (False: idle or holding)."""
         inputs, machine, outputs = self.inputs, self.machine, self.outputs
-        inputs.take()
+        if self.sim_time:
+            inputs.take_step(STEP_INPUTS_WAIT)
+            if inputs.q_time is not None:
+                if inputs.q_stamp_ns == self._cycled_stamp_ns:
+                    # No new state (none within LOCKSTEP_WAIT, or the same one offered
+                    # again): it has had its command. One command per state: an extra one
+                    # would be taken for the next state's.
+                    return False
+                self._cycled_stamp_ns = inputs.q_stamp_ns
+                now = inputs.q_time  # the step's time: the same cycle however late it runs
+        else:
+            inputs.take()
         if self.requests.pending:  # (an unlocked peek: the callbacks only ever add to it)
             self._handle_requests(*self.requests.take())
         fault = inputs.problem(now, self.monitor, self.config.require_wrench)
         self._cycle_count += 1
         publish_state = self._cycle_count % self.config.state_divider == 0
-        stamp = self._stamp_ns() if publish_state else 0
+        stamp = (inputs.q_stamp_ns if self.sim_time and inputs.q_time is not None
+                 else self._stamp_ns()) if publish_state else 0
         # The measured tool pose, once per cycle: published, checked and used by the law.
         base_T_tool = (self.kinematics.frame_pose(inputs.q)
                        if inputs.q is not None and inputs.q_problem is None else None)
@@ -167,7 +181,7 @@ class ControlLoop:
             return False
         if machine.following is None:
             machine.idle()
-            self._adopt_moved_arm(inputs.q)
+            self._adopt_moved_arm(inputs.q, inputs.q_at_rest)
             if self.sim_time:
                 # In lockstep the simulator waits for a command after every state: answer
                 # each one, holding where the arm was last commanded (or is).
@@ -232,7 +246,11 @@ class ControlLoop:
 
     def _start(self, reference: ToolReference, start_time: float | None) -> None:
         inputs = self.inputs
-        self.law.reset(inputs.q)
+        if self.law.q_command is None:
+            self.law.reset(inputs.q)
+        # Until it begins (_begin: at once, or at its stamp) the arm holds where it was
+        # commanded: a reference's arrival, whenever the middleware delivers it, changes
+        # nothing the arm does.
         tool = self.kinematics.frame_pose(inputs.q)[:3, 3]
         problem = self.monitor.check_reference_step(tool, reference.sample(0.0).position,
                                                     'reference start (from the tool)')
@@ -253,15 +271,21 @@ class ControlLoop:
         if self.config.tare_on_start and inputs.wrench is not None:
             self.law.tare(np.mean(inputs.recent_wrenches, axis=0), inputs.q)
 
-    def _adopt_moved_arm(self, q: np.ndarray) -> None:
+    def _adopt_moved_arm(self, q: np.ndarray, at_rest: bool) -> None:
         """While idle, an arm far from its last command was moved or reset from outside
         (the simulator's `~/reset`, the pendant's freedrive): hold it where it now is
-        instead of driving it back."""
+        instead of driving it back. So is one placed somewhere, at rest to the last bit
+        (a reset near the last command: held where it was placed, not where the last
+        command happened to be, the same whatever came before)."""
         if self.law.q_command is None:
             self.law.reset(q)  # the first state: hold the arm here (echoing it would creep)
             return
         moved = float(np.max(np.abs(q - self.law.q_command)))
-        if moved > IDLE_RESYNC_ANGLE:
+        if at_rest and moved > 0.0:
+            self.law.reset(q)
+            self._logger.info(f'idle: the arm was placed {moved:.2e} rad from the last '
+                              'command (reported at rest); holding it there')
+        elif moved > IDLE_RESYNC_ANGLE:
             self.law.reset(q)
             self._logger.info(f'idle: the arm moved {moved:.3f} rad from the last '
                               'command; holding it where it is')

@@ -146,7 +146,10 @@ class HybridControllerNode(Node):
                 raise ValueError('path has no poses')
             if message.header.frame_id and message.header.frame_id != self.base_frame:
                 raise ValueError(f'path is in {message.header.frame_id!r}, not {self.base_frame!r}')
-            times = np.array([time_to_nanoseconds(p.header.stamp) for p in message.poses]) * 1e-9
+            stamps = np.array([time_to_nanoseconds(p.header.stamp) for p in message.poses])
+            # Times from the first pose, in exact integer ns first: the same numbers whatever
+            # the path's absolute stamps.
+            times = (stamps - stamps[0]) * 1e-9
             poses = np.array([pose_to_matrix(p.pose) for p in message.poses])
             reference = ToolReference.from_poses(times, poses)
         except ValueError as error:

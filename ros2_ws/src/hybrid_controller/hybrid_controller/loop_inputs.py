@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from contextlib import ExitStack
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
@@ -36,6 +37,8 @@ class LoopInputs:
                  sim_time: bool, logger) -> None:
         self.q: np.ndarray | None = None
         self.q_time: float | None = None
+        self.q_stamp_ns = 0  # the joint state's header stamp
+        self.q_at_rest = False  # its velocities all exactly zero (an arm placed there)
         self.q_problem: str | None = None
         self.wrench: np.ndarray | None = None
         self.wrench_time: float | None = None
@@ -64,6 +67,7 @@ class LoopInputs:
                                     WrenchStamped, guidance_topic, lambda _: None,
                                     STATE_SUBSCRIBER_QOS))
         self._joint_state_wait = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
+        self._step_inputs_wait = _rclpy.WaitSet(2, 0, 0, 0, 0, 0, context.handle)
 
     def destroy(self) -> None:
         self.node.destroy_node()
@@ -80,6 +84,31 @@ class LoopInputs:
             guidance = self._take_newest(self._guidance_input)
             if guidance is not None:
                 self._read_guidance(*guidance)
+
+    def take_step(self, timeout: float) -> None:
+        """Lockstep (sim time): take the newest inputs, then wait up to `timeout` s for the
+        wrench and guidance force of the joint state's step, when they have come before (the
+        simulator sends them with it: a cycle must not see one step's joints with the last
+        step's forces, depending on which message the middleware delivered first)."""
+        self.take()
+        deadline = time.monotonic() + timeout
+        while self.q_time is not None:
+            behind = [subscription for subscription, sample_time in (
+                (self._wrench_input, self.wrench_time),
+                (self._guidance_input, self.guidance_time))
+                if subscription is not None and sample_time is not None
+                and sample_time < self.q_time]
+            remaining = deadline - time.monotonic()
+            if not behind or remaining <= 0.0:
+                return
+            wait_set = self._step_inputs_wait
+            with ExitStack() as handles:
+                wait_set.clear_entities()
+                for subscription in behind:
+                    handles.enter_context(subscription.handle)
+                    wait_set.add_subscription(subscription.handle)
+                wait_set.wait(int(remaining * 1e9))
+            self.take()
 
     def wait_for_joint_state(self, timeout: float) -> bool:
         """Block until a joint state is waiting (lockstep), at most `timeout` s."""
@@ -135,6 +164,8 @@ class LoopInputs:
         self.q_problem = vector_problem('joint state', q, self._dof)
         if self.q_problem is None:
             self.q, self.q_time = q, self._input_time(stamp_ns, arrival)
+            self.q_stamp_ns = stamp_ns
+            self.q_at_rest = self._joint_state_reader.at_rest(raw)
 
     def _read_wrench(self, raw: bytes, arrival: float) -> None:
         try:

@@ -10,10 +10,17 @@ want (`intention`: `correcting`, the path corrected onto what works on the real 
 easing off when the belt's tension, read from `/sim/belt_state`, nears its limit;
 `seating`, the task's whole seating motion round the real pulley; or `offset`, the path
 shifted onto the real pulley near it) and the person's dynamics are in
-`operator_model.py`. It runs on the ROS clock, so in the
-simulator's fast mode (`use_sim_time`) it keeps sim time like everything else. It only
-pushes while the controller is following (a correction arrived within `stale_after`)
-and the parameter `enabled` is true.
+`operator_model.py`. It only pushes while the controller is following (a correction
+within `stale_after`) and the parameter `enabled` is true; otherwise it pushes nothing (a
+zero push: hands off).
+
+On the wall clock it acts `rate_hz` times a second on the newest of what it sees. On sim
+time (`use_sim_time`, the simulator's fast lockstep) it acts at every tick of
+1/`rate_hz` s of the samples' own stamps, on the tool pose, correction and tension of that
+tick (the ticks counted from the followed reference's start stamp), once a later tool pose
+shows the tick has passed, and stamps its push with the tick:
+what the person does at a sim time is then the same however fast each process runs, and
+the sim, which applies a push `human_delay` after its stamp, waits for it.
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from std_msgs.msg import String
 from belt_common.messages import time_to_nanoseconds
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
-from belt_common.qos import LATCHED_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_QOS
+from belt_common.qos import LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_QOS
 from belt_description.task_board import load_task_board
 from hybrid_controller.operator_config import NODE, PACKAGE, SETTINGS, build_config
 from hybrid_controller.operator_model import (
@@ -41,6 +48,33 @@ from hybrid_controller.operator_model import (
 
 TRUTH_TOPIC = '/sim/truth'
 BELT_STATE_TOPIC = '/sim/belt_state'
+KEPT_SAMPLES = 200  # per input on sim time: far more than a tick's worth
+
+
+def _stamp_ns(message) -> int:
+    return time_to_nanoseconds(message.header.stamp)
+
+
+class StampedSamples:
+    """A sim-time input's recent samples by stamp (they come in stamp order)."""
+
+    def __init__(self) -> None:
+        self._samples: dict[int, np.ndarray | float] = {}
+
+    def add(self, stamp_ns: int, value) -> None:
+        self._samples[stamp_ns] = value
+        if len(self._samples) > KEPT_SAMPLES:
+            del self._samples[next(iter(self._samples))]
+
+    def clear(self) -> None:
+        self._samples.clear()
+
+    def newest_at(self, stamp_ns: int):
+        """(stamp, value) of the newest sample stamped at or before `stamp_ns`, or None."""
+        stamps = [stamp for stamp in self._samples if stamp <= stamp_ns]
+        if not stamps:
+            return None
+        return max(stamps), self._samples[max(stamps)]
 
 
 class OperatorNode(Node):
@@ -52,7 +86,7 @@ class OperatorNode(Node):
         self.intention_kind = config.intention
         self.board = load_task_board()
         self._reference_duration: float | None = None
-        self._following_since: float | None = None
+        self._following_since: int | None = None  # ns on the node's clock
         self.base_p_groove = self.board.base_T_pulley(self.board.target)[:3, 3]
         self._settings = config.person
         self.operator: SimulatedOperator | None = None
@@ -64,16 +98,25 @@ class OperatorNode(Node):
         self.intended_publisher = self.create_publisher(Vector3Stamped, '~/intended_correction',
                                                         STATE_PUBLISHER_QOS)
         self.create_subscription(String, TRUTH_TOPIC, self._on_truth, LATCHED_QOS)
-        self.create_subscription(PoseStamped, '/hybrid_controller/tool_pose', self._on_tool,
-                                 STATE_SUBSCRIBER_QOS)
-        self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
-                                 self._on_correction, STATE_SUBSCRIBER_QOS)
         self.create_subscription(Path, config.reference_topic, self._on_reference, LATCHED_QOS)
         # The belt's pull the person's hand feels: its tension (z of the sim's belt state).
         self._tension = 0.0
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        inputs_qos = LOCKSTEP_QOS if self.sim_time else STATE_SUBSCRIBER_QOS
+        self.create_subscription(PoseStamped, '/hybrid_controller/tool_pose', self._on_tool,
+                                 inputs_qos)
+        self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
+                                 self._on_correction, inputs_qos)
         self.create_subscription(Vector3Stamped, BELT_STATE_TOPIC, self._on_belt_state,
-                                 STATE_SUBSCRIBER_QOS)
-        self.create_timer(1.0 / config.rate_hz, self._update)
+                                 inputs_qos)
+        self._tick_ns = int(round(1e9 / config.rate_hz))
+        self._tick_phase_ns = 0  # the ticks fall on the reference's start stamp
+        self._next_tick_ns: int | None = None
+        self._tools, self._corrections, self._tensions = (StampedSamples(), StampedSamples(),
+                                                          StampedSamples())
+        if not self.sim_time:
+            self.create_timer(1.0 / config.rate_hz,
+                              lambda: self._update(self.get_clock().now().nanoseconds))
         self.get_logger().info('waiting for the simulator truth on ' + TRUTH_TOPIC)
 
     def _now(self) -> float:
@@ -109,42 +152,95 @@ class OperatorNode(Node):
             return
         stamps = [time_to_nanoseconds(pose.header.stamp) for pose in message.poses]
         self._reference_duration = max((stamps[-1] - stamps[0]) * 1e-9, 1e-3)
+        phase = max(time_to_nanoseconds(message.header.stamp), 0) % self._tick_ns
+        if phase != self._tick_phase_ns and self._next_tick_ns is not None:
+            # Onto the new grid from the next tick on (never back over a tick acted at).
+            self._next_tick_ns += (phase - self._tick_phase_ns) % self._tick_ns
+        self._tick_phase_ns = phase
 
     def _on_belt_state(self, message: Vector3Stamped) -> None:
-        if np.isfinite(message.vector.z):
+        if not np.isfinite(message.vector.z):
+            return
+        if self.sim_time:
+            self._tensions.add(_stamp_ns(message), float(message.vector.z))
+        else:
             self._tension = float(message.vector.z)
 
     def _on_tool(self, message: PoseStamped) -> None:
         p = message.pose.position
-        self._tool = np.array([p.x, p.y, p.z])
+        tool = np.array([p.x, p.y, p.z])
+        if not self.sim_time:
+            self._tool = tool
+            return
+        stamp = _stamp_ns(message)
+        if self._next_tick_ns is not None and stamp < self._next_tick_ns - 10 * self._tick_ns:
+            # Time ran back (a restarted simulator): start over.
+            self._tools.clear(), self._corrections.clear(), self._tensions.clear()
+            self._next_tick_ns = None
+        self._tools.add(stamp, tool)
+        if self._next_tick_ns is None:
+            self._next_tick_ns = ((stamp - self._tick_phase_ns) // self._tick_ns + 1) \
+                * self._tick_ns + self._tick_phase_ns
+        while self._next_tick_ns < stamp:  # a later tool pose: the tick has passed
+            self._tick_at(self._next_tick_ns)
+            self._next_tick_ns += self._tick_ns
 
     def _on_correction(self, message: Vector3Stamped) -> None:
         v = message.vector
-        self._correction = np.array([v.x, v.y, v.z])
-        self._correction_time = self._now()
+        correction = np.array([v.x, v.y, v.z])
+        if self.sim_time:
+            self._corrections.add(_stamp_ns(message), correction)
+        else:
+            self._correction, self._correction_time = correction, self._now()  # s
 
-    def _update(self) -> None:
-        now = self._now()
+    def _tick_at(self, tick_ns: int) -> None:
+        """Sim time: the person at `tick_ns`, on the samples of that instant."""
+        tool, correction = self._tools.newest_at(tick_ns), self._corrections.newest_at(tick_ns)
+        tension = self._tensions.newest_at(tick_ns)
+        self._tool = tool[1]
+        if correction is not None:
+            self._correction, self._correction_time = correction[1], correction[0] * 1e-9
+        if tension is not None:
+            self._tension = tension[1]
+        self._update(tick_ns)
+
+    def _update(self, now_ns: int) -> None:
         config = self.parameters.config
+        now = now_ns * 1e-9
         following = now - self._correction_time <= config.stale_after
         enabled = config.enabled
         if self.operator is None or self._tool is None or not following or not enabled:
             if self.operator is not None:
                 self.operator.reset()  # not guiding: hands off
             self._following_since = None
+            if self.sim_time:
+                self._publish(now_ns, np.zeros(3), None)  # the lockstep waits for it
             return
         if self._following_since is None:
-            self._following_since = now  # the robot has just started along the reference
-        progress = ((now - self._following_since) / self._reference_duration
-                    if self._reference_duration else 0.0)
+            self._following_since = now_ns  # the robot has just started along the reference
+        # The person's time from there, exact in integer ns: the same numbers in every
+        # episode, whatever sim time it started at.
+        elapsed = (now_ns - self._following_since) * 1e-9
+        progress = elapsed / self._reference_duration if self._reference_duration else 0.0
         reference = self._tool - self._correction
-        push, intended = self.operator.force(now, self._tool, reference, progress,
+        push, intended = self.operator.force(elapsed, self._tool, reference, progress,
                                              self._tension)
-        stamp = self.get_clock().now().to_msg()
+        self._publish(now_ns if self.sim_time else None, push, intended)
+
+    def _publish(self, stamp_ns: int | None, push: np.ndarray,
+                 intended: np.ndarray | None) -> None:
+        """The push and the intended correction (None: hands off, none), stamped `stamp_ns`
+        (None: now)."""
         wrench = WrenchStamped()
-        wrench.header.stamp, wrench.header.frame_id = stamp, 'base_link'
+        if stamp_ns is None:
+            wrench.header.stamp = self.get_clock().now().to_msg()
+        else:
+            wrench.header.stamp.sec, wrench.header.stamp.nanosec = divmod(stamp_ns, 10 ** 9)
+        wrench.header.frame_id = 'base_link'
         wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = map(float, push)
         self.wrench_publisher.publish(wrench)
+        if intended is None:
+            return
         vector = Vector3Stamped()
         vector.header = wrench.header
         vector.vector.x, vector.vector.y, vector.vector.z = map(float, intended)

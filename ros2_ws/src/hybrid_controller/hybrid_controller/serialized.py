@@ -88,6 +88,22 @@ class JointStateReader:
         positions = np.frombuffer(raw, _FLOAT64, count, offset)
         return _stamp_ns(raw), positions[order]
 
+    def at_rest(self, raw: bytes) -> bool:
+        """Whether the joint state read last reports every velocity exactly zero: an arm
+        placed where it is (a simulator's reset), not one servoed there, whose encoders
+        always show a little motion. False without velocities."""
+        if raw[:2] != CDR_LITTLE_ENDIAN or self._layout is None:
+            velocity = deserialize_message(raw, JointState).velocity
+            return len(velocity) > 0 and not np.any(np.asarray(velocity))
+        _, offset, count, _ = self._layout
+        offset = _align(offset + 8 * count, 4)
+        if offset + 4 > len(raw) or _uint32(raw, offset) != count or count == 0:
+            return False
+        offset = _align(offset + 4, 8)
+        if offset + 8 * count > len(raw):
+            return False
+        return not np.any(np.frombuffer(raw, _FLOAT64, count, offset))
+
     def _learn_layout(self, raw: bytes) -> tuple[bytes, int, int, np.ndarray]:
         offset = _skip_string(raw, HEADER + 8)  # the frame id
         offset = _align(offset, 4)

@@ -68,6 +68,20 @@ def test_joint_states_read_like_rclpy_for_any_frame_names_order_and_stamp():
         np.testing.assert_array_equal(q, expected)
 
 
+def test_an_arm_at_rest_is_one_whose_every_velocity_is_exactly_zero():
+    reader = JointStateReader(JOINTS)
+    cases = [((), False), (np.zeros(6), True), (np.r_[np.zeros(5), 1e-300], False),
+             (np.r_[1e-9, np.zeros(5)], False), (-np.zeros(6), True)]
+    for frame in ('', 'base_link_inertia'):  # the layout learnt, then relearnt
+        for velocity, expected in cases:
+            raw = joint_state(JOINTS, np.arange(6.0), frame, velocity=velocity)
+            reader.read(raw)
+            assert reader.at_rest(raw) is expected, (frame, velocity)
+    raw = big_endian_joint_state(JOINTS, np.arange(6.0))  # no velocities: not at rest
+    reader.read(raw)
+    assert reader.at_rest(raw) is False
+
+
 def test_joint_state_faults_are_named():
     reader = JointStateReader(JOINTS)
     with pytest.raises(DecodeError, match='lacks the robot joints'):

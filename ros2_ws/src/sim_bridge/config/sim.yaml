@@ -19,6 +19,10 @@ sim:
     tension_limit: 40.0         # N: the episode succeeds only below it
     human_wrench_timeout: 0.1   # sim s: a /human/wrench older than this is let go
     lockstep_timeout: 0.05      # wall s the fast mode waits for a command after each state
+    human_delay: 0.02           # sim s from a push's stamp to its step (>= the pusher's period)
+    schedule:                   # episode events on sim time (-1, or before the reset: none)
+      release_at: -1.0          # the gripper lets go of the belt
+      hold_at: -1.0             # the sim stops stepping until the next reset
     recorder_progress_topic: /recorder/progress  # fast mode: a recorder to wait for ('': none)
     recorder_window: 0.5        # sim s a recorder may lag before the sim waits for it
     recorder_timeout: 2.0       # wall s without its progress: the recorder is not waited for

@@ -9,10 +9,18 @@ Speaks the UR driver's interface (`/joint_states`, `/force_torque_sensor_broadca
   the state of step k (on /clock, /joint_states, the wrench and the belt state), the sim
   waits up to `lockstep_timeout` for a command; the first one to arrive is applied at step
   k+1. When none comes in time it steps on with the last command and counts a miss. With no
-  publisher on the command topic at all it free-runs without waiting. A recorder that
+  publisher on the command topic at all it free-runs without waiting. A person's push
+  (`/human/wrench`) stamped t is applied at the first step at or after t + `human_delay`;
+  once pushes come after a reset, the sim waits (up to `lockstep_timeout`) for the push that
+  is due before each step, so the same pushes land on the same steps however fast each
+  process runs. A recorder that
   reports its progress (`recorder_progress_topic`) is waited for too, when it is more than
   `recorder_window` of sim time behind (`recorder_hold.py`): it slows the lockstep down
   instead of losing messages.
+
+An episode's events can be put on sim time in advance (`schedule.release_at`,
+`schedule.hold_at`): the gripper lets go, and the sim stops stepping (so `~/evaluate` sees
+that instant), at those steps exactly, not whenever a client's service call gets through.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -34,7 +43,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from belt_common.messages import matrix_to_pose
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
-from belt_common.qos import COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS
+from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
 from sim_bridge.recorder_hold import RecorderHold
 from sim_bridge.sim_config import NODE, PACKAGE, SETTINGS, build_config
 from sim_bridge.truth import nominal_truth, sample_truth
@@ -51,6 +60,11 @@ PULLEY_POSES_TOPIC = '/sim/pulley_poses'
 TRUTH_TOPIC = '/sim/truth'
 PUBLISHER_CHECK_PERIOD = 250  # steps between looks for a controller on the command topic
 NO_CONTROLLER_WAIT = 1.0      # s a reset waits for a first command with no controller around
+REOFFER_AFTER = 1.0           # s without a first command after which the reset state goes again
+
+
+def _nanoseconds(seconds: float) -> int:
+    return int(round(seconds * 1e9))
 
 
 def _stamp(seconds: float):
@@ -92,7 +106,7 @@ class SimNode(Node):
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
         self.create_subscription(WrenchStamped, HUMAN_WRENCH_TOPIC, self._on_human_wrench,
-                                 COMMAND_QOS)
+                                 LOCKSTEP_QOS)
         self._recorder_hold = RecorderHold(int(round(config.recorder_window * 1e9)),
                                            config.recorder_timeout)
         if config.recorder_progress_topic and self.time_mode == 'fast':
@@ -106,11 +120,22 @@ class SimNode(Node):
         self._world_lock = threading.Lock()   # the world: physics thread vs services
         self._input_lock = threading.Lock()   # pending inputs from callbacks
         self._pending_command: np.ndarray | None = None
+        self._answered = True      # the last published state's command has come
+        self._stale_answers = 0    # commands still to come for states from before a reset
+        self._discarded_command: np.ndarray | None = None  # the last one taken for stale
         self._command_arrived = threading.Event()
-        self._human: tuple[np.ndarray, np.ndarray, int] | None = None  # force, torque, step
+        # The person's pushes not yet superseded: (sim ns they are due from, force, torque).
+        # Sim times here are integer ns: a comparison must come out the same in every
+        # episode, at whatever sim time it runs.
+        self._pushes: deque[tuple[int, np.ndarray, np.ndarray]] = deque()
+        self._step_ns = int(round(world.timestep * 1e9))
+        self._push_arrived = threading.Event()
+        self._pushes_flowing = False          # fast mode: pushes came since the reset
         self._total_steps = 0                 # sim steps since start: /clock never runs back
-        self._stats = {'lockstep_misses': 0, 'commands_applied': 0, 'commands_rejected': 0,
-                       'human_wrenches': 0, 'resets': 0}
+        self._reset_ns = 0                    # sim ns of the last reset's state
+        self._stats = {'lockstep_misses': 0, 'human_lockstep_misses': 0,
+                       'commands_applied': 0, 'commands_rejected': 0, 'human_wrenches': 0,
+                       'resets': 0}
         self._controller_present = False
         self._rate_window = (time.monotonic(), 0)
         self._real_time_factor = 0.0
@@ -148,6 +173,13 @@ class SimNode(Node):
                          'holding the last one')
             return
         with self._input_lock:
+            self._answered = True
+            if self._stale_answers:
+                # The controller's answer to the state before a reset: step 1 of the
+                # episode is the answer to the reset state's, whenever this one came.
+                self._stale_answers -= 1
+                self._discarded_command = command
+                return
             self._pending_command = command
         self._controller_present = True  # a command proves it: lockstep from now on
         self._command_arrived.set()
@@ -177,9 +209,18 @@ class SimNode(Node):
                                    f"'{config.base_frame}' or '{config.tool_frame}'",
                                    throttle_duration_sec=1.0)
             return
+        if self.time_mode == 'fast':
+            due = (message.header.stamp.sec * 10 ** 9 + message.header.stamp.nanosec
+                   + _nanoseconds(self.parameters.config.human_delay))
+        else:  # stamped on another clock: due at once
+            due = self._total_steps * self._step_ns
         with self._input_lock:
-            self._human = (rotation @ force, rotation @ torque, self._total_steps)
+            if due <= self._reset_ns:
+                return  # pushed before the reset
+            self._pushes.append((due, rotation @ force, rotation @ torque))
+            self._pushes_flowing = self.time_mode == 'fast'
             self._stats['human_wrenches'] += 1
+        self._push_arrived.set()
 
     # --- services ------------------------------------------------------------------------
     def _on_reset(self, request, response):
@@ -190,18 +231,23 @@ class SimNode(Node):
             return response
         with self._world_lock:
             self.world.reset(truth)
-            with self._input_lock:
-                self._pending_command = None
-                self._human = None
             self._stats['resets'] += 1
-            self._stats['lockstep_misses'] = 0
+            self._stats['lockstep_misses'] = self._stats['human_lockstep_misses'] = 0
             self._recorder_hold.reset_statistics()
             self._hold_for_command = self.time_mode == 'fast'
             self._controller_present = self.count_publishers(COMMAND_TOPIC) > 0
             # The reset state gets a time of its own: one step on from the last state.
             self._total_steps += 1
             reset_time = self._total_steps * self.world.timestep
+            with self._input_lock:
+                self._pending_command = None
+                self._stale_answers = 0 if self._answered else 1
+                self._discarded_command = None
+                self._pushes.clear()
+                self._pushes_flowing = False
+                self._reset_ns = self._total_steps * self._step_ns
         self._command_arrived.set()  # end a lockstep wait on a state from before the reset
+        self._push_arrived.set()
         self._publish_latched()
         response.success = True
         # The sim time of the episode's first state: in fast mode /joint_states carries it.
@@ -213,6 +259,7 @@ class SimNode(Node):
         with self._world_lock:
             metrics = self.world.evaluate(self.parameters.config.tension_limit)
         metrics['lockstep_misses'] = self._stats['lockstep_misses']
+        metrics['human_lockstep_misses'] = self._stats['human_lockstep_misses']
         metrics.update(self._recorder_statistics())
         metrics['time_mode'] = self.time_mode
         response.success = bool(metrics['success'])
@@ -236,6 +283,9 @@ class SimNode(Node):
         fast = self.time_mode == 'fast'
         next_tick = time.monotonic()
         while not self._stop.is_set():
+            if self._held_by_schedule():
+                self._stop.wait(0.01)  # until the next reset
+                continue
             self._command_arrived.clear()
             try:
                 stepped = self._publish_state()
@@ -246,7 +296,7 @@ class SimNode(Node):
             if fast and not stepped:
                 # Just reset: the episode's first command decides its step 1, so wait for it
                 # (however long the controller takes to see the reset state).
-                alone_since = time.monotonic()
+                alone_since = offered = time.monotonic()
                 while not self._stop.is_set():
                     arrived = self._command_arrived.wait(0.1)
                     with self._input_lock:
@@ -258,8 +308,19 @@ class SimNode(Node):
                         # episode's first command: keep waiting for that one.
                         self._command_arrived.clear()
                         continue
+                    if time.monotonic() - offered < REOFFER_AFTER:
+                        continue
                     # A controller that joined after the reset state went out has not seen
-                    # it: offer it again (the same message, the same stamp).
+                    # it: offer it again (the same message, the same stamp). Not sooner: a
+                    # controller that did see it, only slowly, would answer it twice.
+                    offered = time.monotonic()
+                    with self._input_lock:
+                        self._stale_answers = 0  # none is coming any more
+                        if self._discarded_command is not None:
+                            # It was the reset state's answer after all (the state before
+                            # had been lost on its way to the controller).
+                            self._pending_command = self._discarded_command
+                            break
                     self.joint_state_publisher.publish(self._messages['joints'])
                     if self.count_publishers(COMMAND_TOPIC) > 0:
                         alone_since = time.monotonic()
@@ -269,6 +330,7 @@ class SimNode(Node):
                     self._hold_for_command = False
             elif fast:
                 self._lockstep()
+                self._wait_for_push()
                 # Before the next step: a recorder too far behind is waited for.
                 next_step_ns = int(round((self._total_steps + 1) * period * 1e9))
                 self._recorder_hold.wait(next_step_ns, self._stop)
@@ -290,6 +352,10 @@ class SimNode(Node):
                 world.step()
                 self._total_steps += 1
             sim_time = self._total_steps * world.timestep
+            with self._input_lock:
+                # A lockstep controller answers each state; a reset from now on knows an
+                # answer to this one is on its way (taken with the state, in the world's lock).
+                self._answered = False
             reading = world.joints()
             measured = world.wrench()
             handle_force = world.handle_force()
@@ -302,12 +368,6 @@ class SimNode(Node):
         stamp = _stamp(sim_time) if self.time_mode == 'fast' else self.get_clock().now().to_msg()
         messages['clock'].clock = _stamp(sim_time)
         self.clock_publisher.publish(messages['clock'])
-        joint_state = messages['joints']
-        joint_state.header.stamp = stamp
-        joint_state.position = reading.position.tolist()
-        joint_state.velocity = reading.velocity.tolist()
-        joint_state.effort = reading.effort.tolist()
-        self.joint_state_publisher.publish(joint_state)
         wrench = messages['wrench']
         wrench.header.stamp = stamp
         (wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z,
@@ -324,20 +384,62 @@ class SimNode(Node):
             self.belt_state_publisher.publish(messages['belt'])
         if markers is not None:
             self.marker_publisher.publish(markers)
+        # Last: a lockstep controller steps on the joint state, the step's other inputs sent.
+        joint_state = messages['joints']
+        joint_state.header.stamp = stamp
+        joint_state.position = reading.position.tolist()
+        joint_state.velocity = reading.velocity.tolist()
+        joint_state.effort = reading.effort.tolist()
+        self.joint_state_publisher.publish(joint_state)
         return step
 
     def _apply_inputs(self) -> None:
+        """The inputs of the step about to be taken: the newest command, the push due at its
+        time, and the scheduled release."""
+        config = self.parameters.config
+        before, after = self._total_steps * self._step_ns, (self._total_steps + 1) * self._step_ns
         with self._input_lock:
             command, self._pending_command = self._pending_command, None
-            human = self._human
+            pushes = self._pushes
+            while len(pushes) > 1 and pushes[1][0] <= after:
+                pushes.popleft()  # superseded by a newer push that is due
+            push = pushes[0] if pushes and pushes[0][0] <= after else None
         if command is not None:
             self.world.command(command)
             self._stats['commands_applied'] += 1
-        timeout_steps = self.parameters.config.human_wrench_timeout / self.world.timestep
-        if human is not None and self._total_steps - human[2] <= timeout_steps:
-            self.world.set_external_wrench(human[0], human[1])
+        if push is not None and after - push[0] <= _nanoseconds(config.human_wrench_timeout):
+            self.world.set_external_wrench(push[1], push[2])
         else:
             self.world.set_external_wrench(np.zeros(3), np.zeros(3))
+        if max(before, self._reset_ns) < _nanoseconds(config.release_at) <= after:
+            self.world.release()
+
+    def _held_by_schedule(self) -> bool:
+        """Whether the sim has reached `schedule.hold_at` (after the last reset)."""
+        hold_at = _nanoseconds(self.parameters.config.hold_at)
+        with self._world_lock:
+            return (self._reset_ns < hold_at and not self._hold_for_command
+                    and self._total_steps * self._step_ns >= hold_at)
+
+    def _wait_for_push(self) -> None:
+        """Fast mode, once a person pushes: wait for every push due by the next step (the
+        pusher's pushes come in stamp order, so one due later proves none is missing)."""
+        timeout = self.parameters.config.lockstep_timeout
+        while True:
+            with self._input_lock:
+                if not self._pushes_flowing:
+                    return
+                next_time = (self._total_steps + 1) * self._step_ns
+                if self._pushes and self._pushes[-1][0] >= next_time:
+                    return
+                self._push_arrived.clear()
+            if self._stop.is_set():
+                return
+            if not self._push_arrived.wait(timeout):
+                with self._input_lock:
+                    self._pushes_flowing = False  # the pusher stopped: until its next push
+                self._stats['human_lockstep_misses'] += 1
+                return
 
     def _lockstep(self) -> None:
         if self._total_steps % PUBLISHER_CHECK_PERIOD == 1:

@@ -43,7 +43,15 @@ SETTINGS: dict[str, Setting] = {
     'human_wrench_timeout': Setting('float', 0.002, 10.0, 'stop applying /human/wrench this '
                                     'long (sim s) after the last one'),
     'lockstep_timeout': Setting('float', 0.0001, 10.0, 'fast mode: wall seconds to wait for a '
-                                'command after each state'),
+                                'command (and a person\'s push, once pushes come) after each '
+                                'state'),
+    'human_delay': Setting('float', 0.0, 1.0, 'sim s from a /human/wrench stamp to the step it '
+                           'is applied at (fast mode: the sim waits for the push that is due)'),
+    'schedule.release_at': Setting('float', -1.0, 1e9, 'sim s at which the gripper lets go of '
+                                   'the belt (a time at or before the last ~/reset: none)'),
+    'schedule.hold_at': Setting('float', -1.0, 1e9, 'sim s at which the sim stops stepping '
+                                'until the next ~/reset, so ~/evaluate sees that instant (a '
+                                'time at or before the last ~/reset: none)'),
     'recorder_progress_topic': Setting('str', description="fast mode: a recorder's progress "
                                        '(rosgraph_msgs/Clock, the newest sim time it has '
                                        "taken) to wait for; '' waits for none",
@@ -75,6 +83,9 @@ class SimConfig:
     tension_limit: float
     human_wrench_timeout: float
     lockstep_timeout: float
+    human_delay: float
+    release_at: float
+    hold_at: float
     recorder_progress_topic: str
     recorder_window: float
     recorder_timeout: float
@@ -92,7 +103,8 @@ def build_config(values: dict[str, Any], source: str = 'sim parameters') -> SimC
         with_belt=values['with_belt'], seed=values['seed'], randomisation=randomisation,
         tension_limit=values['tension_limit'],
         human_wrench_timeout=values['human_wrench_timeout'],
-        lockstep_timeout=values['lockstep_timeout'],
+        lockstep_timeout=values['lockstep_timeout'], human_delay=values['human_delay'],
+        release_at=values['schedule.release_at'], hold_at=values['schedule.hold_at'],
         recorder_progress_topic=values['recorder_progress_topic'],
         recorder_window=values['recorder_window'], recorder_timeout=values['recorder_timeout'],
         noise=SensorNoise(values['force_noise'], values['torque_noise']),
