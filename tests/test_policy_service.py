@@ -100,6 +100,12 @@ def test_policy_server_generates_paths_and_refuses_bad_requests(ros_node, tmp_pa
         unreachable = home.copy()
         unreachable[:3, 3] = [3.0, 0.0, 0.0]
         bad["out of the robot's reach"] = request_for(pulley, unreachable)
+        # A pulley 15 mm lower than the board's: the learned motion, carried down with it,
+        # takes the gripper 6 mm into the board's pulley (the nominal one clears it by 5 mm).
+        lowered = pulley.copy()
+        lowered[:3, 3] -= 0.015 * board.base_T_board[:3, 2]
+        bad['the learned path fails its checks: collision violated by'] = request_for(lowered,
+                                                                                      start)
         bad['no /joint_states received within 5 s'] = request_for(pulley)
         for reason, request in bad.items():
             assert len(call(ros_node, request).poses) == 0, reason

@@ -7,9 +7,15 @@ at most 1 s old), else a gripper_tcp pose in base_link to start from. The policy
 out, smoothed, timed and converted to joints (bc_policy.rollout); the response is the
 gripper path with each pose stamped at its time, and the same path is published latched
 on `~/path` (nav_msgs/Path) and as `~/trajectory` (trajectory_msgs/JointTrajectory, what
-hybrid_controller follows). An empty path means no path, and the log says why in one line:
-no policy loaded, a goal with NaN, a start out of the policy's region or the robot's
-reach, a rollout that does not converge. /diagnostics says whether a policy is loaded.
+hybrid_controller follows). Every path is checked before it is served, as the planner's
+are (belt_common.path_checks, on the board with its target pulley where the goal puts it):
+joint limits, joint velocities within the rollout's `joint_velocity_scale`, the gripper no
+faster than the task's seating speed, the tool within `verify.max_tilt` of straight down,
+and the robot at least `verify.clearance` from the board and pulleys at every pose (and
+never touching between them). An empty path means no path, and the log says why in one
+line: no policy loaded, a goal with NaN, a start out of the policy's region or the robot's
+reach, a rollout that does not converge, a path that fails a check (which, by how much,
+where). /diagnostics says whether a policy is loaded.
 
 Parameter `policy_path` (read-only): the checkpoint; empty serves no policy, so a graph can
 be brought up before training. A checkpoint that cannot be loaded stops the node at start
@@ -21,6 +27,7 @@ from __future__ import annotations
 import json
 import time
 
+import numpy as np
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path as PathMessage
@@ -31,11 +38,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 from bc_policy.model import Policy
 from bc_policy.rollout import PathGenerationError, generate
+from belt_common.collision import build_collision_model
 from belt_common.joint_states import JointStateMonitor
 from belt_common.kinematics import Kinematics
 from belt_common.messages import joint_path_to_message, path_message
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
+from belt_common.path_checks import PathBounds, check_path
 from belt_common.plan_requests import start_configuration, target_pulley_position
 from belt_common.qos import LATCHED_QOS
 from belt_description.config import Setting
@@ -43,21 +52,30 @@ from belt_description.task_board import load_task_board
 
 SETTINGS = {'policy_path': Setting('str', description='policy checkpoint (.safetensors from '
                                   '`train`); empty: serve no policy', read_only=True,
-                                  may_be_empty=True)}
+                                  may_be_empty=True),
+            'verify.clearance': Setting('float', 0.0, 0.05, 'm a served path keeps the robot '
+                                        'from the board and pulleys at every pose'),
+            'verify.max_tilt': Setting('float', 0.0, 1.57, 'rad a served path may tilt the '
+                                       'tool from straight down')}
+# Of the checks' bounds, as the planner's tolerances.
+TILT_TOLERANCE = 0.005       # of the tilt's sine
+CLEARANCE_TOLERANCE = 0.0005  # m
 
 
 class PolicyServerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('policy_server')
-        policy_path = NodeParameters(self, 'bc_policy', 'policy_server', SETTINGS,
-                                     lambda values: values['policy_path']).config
+        self.parameters = NodeParameters(self, 'bc_policy', 'policy_server', SETTINGS,
+                                         lambda values: dict(values))
+        policy_path = self.parameters.config['policy_path']
         # Inference is a batch of one; more threads only contend with the other nodes.
         torch.set_num_threads(1)
         self.policy = Policy.load(policy_path) if policy_path else None  # CheckpointError
         self.kinematics = Kinematics()
         self.robot = self.kinematics.config
-        self.board_normal = load_task_board().base_T_board[:3, 2]
+        self.board = load_task_board()
+        self.board_normal = self.board.base_T_board[:3, 2]
         self._status = (f'policy loaded: {policy_path}' if self.policy
                         else 'no policy loaded (parameter policy_path is empty)')
         self._last_request = 'none yet'
@@ -85,6 +103,7 @@ class PolicyServerNode(Node):
             q_start = start_configuration(request.start, self.joint_states, self.kinematics)
             path, joint_path, result = generate(self.policy, self.kinematics.frame_pose(q_start),
                                                 base_p_pulley, self.kinematics, q_start)
+            self._check(joint_path, base_p_pulley)
         except (PathGenerationError, ValueError, RuntimeError) as error:
             # RuntimeError: torch's, should a tensor ever be malformed; the node serves on.
             self._last_request = f'refused: {error}'
@@ -104,6 +123,25 @@ class PolicyServerNode(Node):
         self.get_logger().info(f'path generated in {elapsed * 1000:.1f} ms: '
                                f'{self._last_request}')
         return response
+
+    def _check(self, joint_path, base_p_pulley) -> None:
+        """PathGenerationError naming every check the path fails."""
+        config, board = self.parameters.config, self.board
+        base_R_board = board.base_T_board[:3, :3]
+        nominal = board.base_T_pulley(board.target)[:3, 3]
+        offset = (base_R_board.T @ (base_p_pulley - nominal))[:2]
+        board = board.with_target_offset(offset) if np.any(np.abs(offset) > 1e-9) else board
+        bounds = PathBounds(velocity_scale=self.policy.config.rollout.joint_velocity_scale,
+                            speed=board.seating_motion.speed,
+                            max_tilt=config['verify.max_tilt'],
+                            clearance=config['verify.clearance'],
+                            tilt_tolerance=TILT_TOLERANCE,
+                            clearance_tolerance=CLEARANCE_TOLERANCE)
+        check = check_path(joint_path, self.kinematics,
+                           build_collision_model(self.kinematics, board), base_R_board, bounds)
+        if not check.passed:
+            raise PathGenerationError('the learned path fails its checks: '
+                                      + '; '.join(check.failures()))
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(

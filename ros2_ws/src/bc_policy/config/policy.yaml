@@ -33,7 +33,8 @@ rollout:
   stop_progress_fraction: 0.9  # ... and (a policy that sees its progress) the progress has
                             # reached this fraction of the shortest demonstration's end
   smoothing_window: 9       # Savitzky-Golay window (steps) over positions and orientations
-  max_tool_speed: 0.05      # m/s, peak of the minimum-jerk timing
+  max_tool_speed: 0.03      # m/s, peak of the minimum-jerk timing: the task's seating
+                            # speed, which policy_server checks every served path against
   sample_period: 0.1        # s between poses of the published path
   joint_velocity_scale: 0.5 # slower timing if a joint would exceed this fraction of its limit
   state_margin: 0.02        # a start state further than this outside the training states is refused

@@ -23,10 +23,13 @@ STATE_PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
 STATE_SUBSCRIBER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                   reliability=ReliabilityPolicy.BEST_EFFORT,
                                   durability=DurabilityPolicy.VOLATILE)
-# Joint commands to the driver: newest only, but delivered.
-COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+# Newest only, but delivered: joint commands to the driver, and a lockstep controller's
+# inputs (in lockstep nothing newer comes before it answers, and a lost sample would make it
+# answer a step on the last step's forces).
+NEWEST_DELIVERED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                  reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = NEWEST_DELIVERED_QOS
 # A lockstep participant's inputs (the person's pushes, the operator's view of the cell):
 # every sample, in order, so what it does at a sim time never depends on which samples the
 # middleware happened to deliver by then.

@@ -38,9 +38,14 @@ def spinner(node: Node) -> SpinUntil:
 
 def call_service(node: Node, service_type, name: str, request,
                  timeout: float = DEFAULT_TIMEOUT, spin_until: SpinUntil | None = None,
-                 clients: dict | None = None):
+                 clients: dict | None = None, attempts: int = 1):
     """The response of service `name` to `request`. `clients` keeps the clients of a caller
-    that calls the same services again and again (else each call makes and drops one)."""
+    that calls the same services again and again (else each call makes and drops one).
+
+    `attempts` > 1 (for a request that may be sent twice): one without an answer within
+    `timeout` is sent again. A server that has just started can see a request before its
+    answer can reach the client (Fast DDS: "failed to send response (timeout)", the answer
+    dropped), and a second request then gets one."""
     spin_until = spin_until or spinner(node)
     client = clients.get(name) if clients is not None else None
     if client is None:
@@ -49,8 +54,15 @@ def call_service(node: Node, service_type, name: str, request,
             clients[name] = client
     try:
         spin_until(client.service_is_ready, timeout, f'service {name} is not available')
-        future = client.call_async(request)
-        spin_until(future.done, timeout, f'service {name} did not answer')
+        for attempt in range(attempts, 0, -1):
+            future = client.call_async(request)
+            try:
+                spin_until(future.done, timeout, f'service {name} did not answer')
+                break
+            except ServiceCallError:
+                client.remove_pending_request(future)
+                if attempt == 1:
+                    raise
     finally:
         if clients is None:
             node.destroy_client(client)

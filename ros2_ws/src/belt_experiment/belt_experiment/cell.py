@@ -41,6 +41,7 @@ RESET_SETTLE = 0.6  # s of sim time after a reset: the controller's 0.5 s wrench
 # s of sim time from a reset to the reference's start: the tare window and the client's
 # latency in publishing it (sim time runs while it does).
 START_DELAY = 2.0
+POLICY_ANSWER_TIMEOUT = 20.0  # s of wall time for a path (it takes tens of ms)
 MAX_ATTEMPTS = 3  # an episode whose bag is incomplete is recorded again, at most so often
 REFUSED = 'refused: the policy gave no path (see logs/policy_server.log)'
 
@@ -116,7 +117,9 @@ class Cell:
         request.start.header.frame_id = request.goal.header.frame_id = base_frame
         request.start.pose = matrix_to_pose(base_T_start)  # where every episode starts
         request.goal.pose = matrix_to_pose(base_T_pulley)
-        plan = self.client.call(GetPlan, '/policy_server/generate_path', request).plan
+        # Asked again when unanswered: the server has often just been restarted (serve).
+        plan = self.client.call(GetPlan, '/policy_server/generate_path', request,
+                                timeout=POLICY_ANSWER_TIMEOUT, attempts=3).plan
         if not plan.poses:
             return None, REFUSED
         times = np.array([time_to_nanoseconds(p.header.stamp) for p in plan.poses]) * 1e-9

@@ -83,10 +83,11 @@ class ExperimentClient(Node):
         return self.sim_time
 
     # --- services --------------------------------------------------------------------------
-    def call(self, service_type, name: str, request, timeout: float | None = None):
+    def call(self, service_type, name: str, request, timeout: float | None = None,
+             attempts: int = 1):
         return call_service(self, service_type, name, request,
                             self.service_timeout if timeout is None else timeout,
-                            self.spin_until, self._service_clients)
+                            self.spin_until, self._service_clients, attempts)
 
     def trigger(self, name: str, timeout: float | None = None, require: bool = True) -> str:
         """Call a std_srvs/Trigger; its message (GraphError if it answers failure and

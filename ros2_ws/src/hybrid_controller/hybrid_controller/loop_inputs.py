@@ -22,7 +22,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from belt_common.qos import STATE_SUBSCRIBER_QOS
+from belt_common.qos import NEWEST_DELIVERED_QOS, STATE_SUBSCRIBER_QOS
 from hybrid_controller.safety import SafetyMonitor, vector_problem
 from hybrid_controller.serialized import JointStateReader, read_wrench
 
@@ -57,15 +57,15 @@ class LoopInputs:
         self._joint_state_reader = JointStateReader(joint_names)
         self.node = Node('hybrid_controller_loop', context=context,
                          start_parameter_services=False)
+        qos = NEWEST_DELIVERED_QOS if sim_time else STATE_SUBSCRIBER_QOS
         # The callbacks never run: nothing spins this node.
         self._joint_state_input = self.node.create_subscription(
-            JointState, '/joint_states', lambda _: None, STATE_SUBSCRIBER_QOS)
+            JointState, '/joint_states', lambda _: None, qos)
         self._wrench_input = self.node.create_subscription(
-            WrenchStamped, wrench_topic, lambda _: None, STATE_SUBSCRIBER_QOS)
+            WrenchStamped, wrench_topic, lambda _: None, qos)
         self._guidance_input = (None if guidance_topic is None else
                                 self.node.create_subscription(
-                                    WrenchStamped, guidance_topic, lambda _: None,
-                                    STATE_SUBSCRIBER_QOS))
+                                    WrenchStamped, guidance_topic, lambda _: None, qos))
         self._joint_state_wait = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
         self._step_inputs_wait = _rclpy.WaitSet(2, 0, 0, 0, 0, 0, context.handle)
 
