@@ -25,7 +25,8 @@ from bench_output import write_figures
 from belt_experiment.cell import EpisodeSpec
 from belt_experiment.cells import LocalCells
 from belt_experiment.config import load_experiment_config
-from belt_experiment.experiment import Cells, Experiment, HeldOut, Run
+from belt_experiment.experiment import Cells, Experiment
+from belt_experiment.run import HeldOut, Run
 
 SPECS = [EpisodeSpec(f'bench_{seed}', 'human' if i % 2 else 'offline', seed, i,
                      operator=bool(i % 2)) for i, seed in enumerate(range(201, 209))]

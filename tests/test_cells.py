@@ -12,7 +12,8 @@ from mcap.reader import make_reader
 from belt_experiment.cell import EpisodeSpec
 from belt_experiment.cells import LocalCells, RayCells
 from belt_experiment.config import load_experiment_config
-from belt_experiment.experiment import Cells, Experiment, HeldOut, Run
+from belt_experiment.experiment import Cells, Experiment
+from belt_experiment.run import HeldOut, Run
 
 # Truth seeds below 1000 (the held-out ranges are the results table's alone); the offline
 # paths of the batch, one with the simulated person correcting.

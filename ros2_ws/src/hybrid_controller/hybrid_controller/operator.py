@@ -17,8 +17,9 @@ zero push: hands off).
 On the wall clock it acts `rate_hz` times a second on the newest of what it sees. On sim
 time (`use_sim_time`, the simulator's fast lockstep) it acts at every tick of
 1/`rate_hz` s of the samples' own stamps, on the tool pose, correction and tension of that
-tick (the ticks counted from the followed reference's start stamp), once a later tool pose
-shows the tick has passed, and stamps its push with the tick:
+tick (the ticks counted from the followed reference's start stamp), once a tool pose
+TICK_LAG later shows the tick has passed (the controller's correction of the tick went out
+rounds of the lockstep before), and stamps its push with the tick:
 what the person does at a sim time is then the same however fast each process runs, and
 the sim, which applies a push `human_delay` after its stamp, waits for it.
 """
@@ -49,6 +50,10 @@ from hybrid_controller.operator_model import (
 TRUTH_TOPIC = '/sim/truth'
 BELT_STATE_TOPIC = '/sim/belt_state'
 KEPT_SAMPLES = 200  # per input on sim time: far more than a tick's worth
+# ns of sim time a tick waits for: the tool pose of the tick comes before its correction (on
+# another topic, in either order), so a tick acted at on the next tool pose could miss it.
+# The sim's human_delay must cover the tick period, this and one step (10 + 10 + 2 ms).
+TICK_LAG_NS = 10_000_000
 
 
 def _stamp_ns(message) -> int:
@@ -181,7 +186,7 @@ class OperatorNode(Node):
         if self._next_tick_ns is None:
             self._next_tick_ns = ((stamp - self._tick_phase_ns) // self._tick_ns + 1) \
                 * self._tick_ns + self._tick_phase_ns
-        while self._next_tick_ns < stamp:  # a later tool pose: the tick has passed
+        while self._next_tick_ns + TICK_LAG_NS <= stamp:  # the tick has passed
             self._tick_at(self._next_tick_ns)
             self._next_tick_ns += self._tick_ns
 

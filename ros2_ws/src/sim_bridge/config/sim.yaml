@@ -19,7 +19,8 @@ sim:
     tension_limit: 40.0         # N: the episode succeeds only below it
     human_wrench_timeout: 0.1   # sim s: a /human/wrench older than this is let go
     lockstep_timeout: 0.05      # wall s the fast mode waits for a command after each state
-    human_delay: 0.02           # sim s from a push's stamp to its step (>= the pusher's period)
+    human_delay: 0.03           # sim s from a push's stamp to its step (>= what the pusher
+                                # takes: the operator's 10 ms tick, 10 ms lag and a step)
     schedule:                   # episode events on sim time (-1, or before the reset: none)
       release_at: -1.0          # the gripper lets go of the belt
       hold_at: -1.0             # the sim stops stepping until the next reset

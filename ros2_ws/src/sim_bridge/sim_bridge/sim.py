@@ -28,22 +28,23 @@ from __future__ import annotations
 import json
 import threading
 import time
-from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PoseArray, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import PoseArray, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from belt_common.messages import matrix_to_pose
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
+from sim_bridge.markers import belt_markers
+from sim_bridge.pushes import PushQueue
 from sim_bridge.recorder_hold import RecorderHold
 from sim_bridge.sim_config import NODE, PACKAGE, SETTINGS, build_config
 from sim_bridge.truth import nominal_truth, sample_truth
@@ -124,13 +125,10 @@ class SimNode(Node):
         self._stale_answers = 0    # commands still to come for states from before a reset
         self._discarded_command: np.ndarray | None = None  # the last one taken for stale
         self._command_arrived = threading.Event()
-        # The person's pushes not yet superseded: (sim ns they are due from, force, torque).
         # Sim times here are integer ns: a comparison must come out the same in every
         # episode, at whatever sim time it runs.
-        self._pushes: deque[tuple[int, np.ndarray, np.ndarray]] = deque()
+        self._pushes = PushQueue(lockstep=self.time_mode == 'fast')
         self._step_ns = int(round(world.timestep * 1e9))
-        self._push_arrived = threading.Event()
-        self._pushes_flowing = False          # fast mode: pushes came since the reset
         self._total_steps = 0                 # sim steps since start: /clock never runs back
         self._reset_ns = 0                    # sim ns of the last reset's state
         self._stats = {'lockstep_misses': 0, 'human_lockstep_misses': 0,
@@ -214,13 +212,8 @@ class SimNode(Node):
                    + _nanoseconds(self.parameters.config.human_delay))
         else:  # stamped on another clock: due at once
             due = self._total_steps * self._step_ns
-        with self._input_lock:
-            if due <= self._reset_ns:
-                return  # pushed before the reset
-            self._pushes.append((due, rotation @ force, rotation @ torque))
-            self._pushes_flowing = self.time_mode == 'fast'
+        if self._pushes.add(due, rotation @ force, rotation @ torque):
             self._stats['human_wrenches'] += 1
-        self._push_arrived.set()
 
     # --- services ------------------------------------------------------------------------
     def _on_reset(self, request, response):
@@ -243,11 +236,9 @@ class SimNode(Node):
                 self._pending_command = None
                 self._stale_answers = 0 if self._answered else 1
                 self._discarded_command = None
-                self._pushes.clear()
-                self._pushes_flowing = False
                 self._reset_ns = self._total_steps * self._step_ns
+            self._pushes.reset(self._reset_ns)
         self._command_arrived.set()  # end a lockstep wait on a state from before the reset
-        self._push_arrived.set()
         self._publish_latched()
         response.success = True
         # The sim time of the episode's first state: in fast mode /joint_states carries it.
@@ -364,7 +355,8 @@ class SimNode(Node):
                 messages['belt'].vector.x = belt.elongation()
                 messages['belt'].vector.y = world.elongation_rate
                 messages['belt'].vector.z = belt.tension()
-            markers = self._belt_markers() if belt is not None and self._markers_due() else None
+            markers = (belt_markers(belt, world.robot_config.base_frame)
+                       if belt is not None and self._markers_due() else None)
         stamp = _stamp(sim_time) if self.time_mode == 'fast' else self.get_clock().now().to_msg()
         messages['clock'].clock = _stamp(sim_time)
         self.clock_publisher.publish(messages['clock'])
@@ -400,17 +392,11 @@ class SimNode(Node):
         before, after = self._total_steps * self._step_ns, (self._total_steps + 1) * self._step_ns
         with self._input_lock:
             command, self._pending_command = self._pending_command, None
-            pushes = self._pushes
-            while len(pushes) > 1 and pushes[1][0] <= after:
-                pushes.popleft()  # superseded by a newer push that is due
-            push = pushes[0] if pushes and pushes[0][0] <= after else None
         if command is not None:
             self.world.command(command)
             self._stats['commands_applied'] += 1
-        if push is not None and after - push[0] <= _nanoseconds(config.human_wrench_timeout):
-            self.world.set_external_wrench(push[1], push[2])
-        else:
-            self.world.set_external_wrench(np.zeros(3), np.zeros(3))
+        push = self._pushes.due(after, _nanoseconds(config.human_wrench_timeout))
+        self.world.set_external_wrench(*(push or (np.zeros(3), np.zeros(3))))
         if max(before, self._reset_ns) < _nanoseconds(config.release_at) <= after:
             self.world.release()
 
@@ -422,24 +408,10 @@ class SimNode(Node):
                     and self._total_steps * self._step_ns >= hold_at)
 
     def _wait_for_push(self) -> None:
-        """Fast mode, once a person pushes: wait for every push due by the next step (the
-        pusher's pushes come in stamp order, so one due later proves none is missing)."""
-        timeout = self.parameters.config.lockstep_timeout
-        while True:
-            with self._input_lock:
-                if not self._pushes_flowing:
-                    return
-                next_time = (self._total_steps + 1) * self._step_ns
-                if self._pushes and self._pushes[-1][0] >= next_time:
-                    return
-                self._push_arrived.clear()
-            if self._stop.is_set():
-                return
-            if not self._push_arrived.wait(timeout):
-                with self._input_lock:
-                    self._pushes_flowing = False  # the pusher stopped: until its next push
-                self._stats['human_lockstep_misses'] += 1
-                return
+        """Fast mode, once a person pushes: every push due by the next step."""
+        if not self._pushes.wait_until_due((self._total_steps + 1) * self._step_ns,
+                                           self.parameters.config.lockstep_timeout, self._stop):
+            self._stats['human_lockstep_misses'] += 1
 
     def _lockstep(self) -> None:
         if self._total_steps % PUBLISHER_CHECK_PERIOD == 1:
@@ -454,25 +426,6 @@ class SimNode(Node):
         interval = max(1, round(1.0 / (marker_rate_hz * self.world.timestep)))
         return self._total_steps % interval == 0
 
-    def _belt_markers(self) -> MarkerArray:
-        belt = self.world.belt
-        strip = Marker(ns='belt', id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
-        strip.header.frame_id = self.world.robot_config.base_frame
-        strip.scale.x = belt.parameters.diameter
-        strip.pose.orientation.w = 1.0
-        strip.color.r, strip.color.g, strip.color.b, strip.color.a = 0.9, 0.5, 0.1, 1.0
-        positions = belt.positions
-        strip.points = [Point(x=float(x), y=float(y), z=float(z))
-                        for x, y, z in np.vstack([positions, positions[:1]])]
-        held = Marker(ns='belt', id=1, type=Marker.SPHERE,
-                      action=Marker.ADD if belt.held is not None else Marker.DELETE)
-        held.header.frame_id = strip.header.frame_id
-        held.scale.x = held.scale.y = held.scale.z = 0.008
-        held.pose.orientation.w = 1.0
-        held.color.g, held.color.a = 1.0, 1.0
-        if belt.held is not None:
-            held.pose.position = Point(**dict(zip('xyz', map(float, positions[belt.held]))))
-        return MarkerArray(markers=[strip, held])
 
     # --- latched and periodic ------------------------------------------------------------
     def _publish_latched(self) -> None:
