@@ -192,6 +192,9 @@ class ControlLoop:
             machine.stand_still()
             return False
         if machine.before_start(now):
+            # Not begun yet: as idle (a reference that arrived just before the reset state
+            # must not keep the arm where it was before the reset).
+            self._adopt_moved_arm(inputs.q, inputs.q_at_rest)
             outputs.send(self.law.q_command)
             return False
         if machine.starting_now():
@@ -283,8 +286,8 @@ class ControlLoop:
         moved = float(np.max(np.abs(q - self.law.q_command)))
         if at_rest and moved > 0.0:
             self.law.reset(q)
-            self._logger.info(f'idle: the arm was placed {moved:.2e} rad from the last '
-                              'command (reported at rest); holding it there')
+            self._logger.info(f'the arm was placed {moved:.2e} rad from the last command '
+                              '(reported at rest); holding it there')
         elif moved > IDLE_RESYNC_ANGLE:
             self.law.reset(q)
             self._logger.info(f'idle: the arm moved {moved:.3f} rad from the last '
