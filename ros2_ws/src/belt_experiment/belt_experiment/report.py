@@ -50,8 +50,8 @@ def _plot_success_rates(table: list[dict], path: Path) -> None:
         low, high = row['success_rate_ci95']
         rate = row['success_rate'] if row['episodes'] else 0.0
         axes.barh(row_index, rate, color=COLOURS.get(row['key'], 'tab:gray'), alpha=0.6)
-        axes.errorbar(rate, row_index, xerr=[[rate - low], [high - rate]], color='black',
-                      capsize=4)
+        axes.errorbar(rate, row_index, xerr=[[max(rate - low, 0.0)], [max(high - rate, 0.0)]],
+                      color='black', capsize=4)
         axes.text(1.02, row_index, f'{row["successes"]}/{row["episodes"]}', va='center')
     axes.set_yticks(range(len(table)), [row['condition'] for row in reversed(table)],
                     fontsize=8)

@@ -51,7 +51,9 @@ def wilson_interval(successes: int, trials: int, z: float = WILSON_Z) -> tuple[f
     centre = (rate + z * z / (2 * trials)) / denominator
     half = z * math.sqrt(rate * (1.0 - rate) / trials + z * z / (4 * trials * trials)) \
         / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # At 0 or n successes one bound is exactly 0 or 1 (rounding put it a hair inside).
+    return (0.0 if successes == 0 else max(0.0, centre - half),
+            1.0 if successes == trials else min(1.0, centre + half))
 
 
 def _seconds(stamp) -> float:

@@ -23,6 +23,13 @@ def test_wilson_interval_matches_the_published_values(successes, trials, low, hi
     assert wilson_interval(successes, trials) == pytest.approx((low, high), abs=5e-4)
 
 
+def test_wilson_interval_at_all_or_no_successes_reaches_the_bound_exactly():
+    # 10 of 10 once came out 0.9999999999999999: a negative error bar the report refused.
+    for trials in range(1, 60):
+        assert wilson_interval(trials, trials)[1] == 1.0
+        assert wilson_interval(0, trials)[0] == 0.0
+
+
 def test_wilson_interval_without_trials_says_nothing():
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
