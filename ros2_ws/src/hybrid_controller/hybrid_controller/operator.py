@@ -148,6 +148,12 @@ class OperatorNode(Node):
             intention = OffsetIntention(self._settings, self.base_p_groove, base_offset)
         self.operator = SimulatedOperator(self._settings, intention,
                                           self.parameters.config.seed)
+        # A new truth is a new episode (the sim's reset): the controller's corrections from
+        # before it do not say it is following now. (On sim time the sim holds between an
+        # episode's end and the next reset, so the last one would look 0 s old.)
+        self._corrections.clear()
+        self._correction, self._correction_time = None, -np.inf
+        self._following_since = None
         self.get_logger().info(f'truth: the target pulley is off by '
                                f'{np.round(offset * 1000, 2).tolist()} mm; correcting for it')
 
