@@ -33,11 +33,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from bc_policy.model import Policy
 from bc_policy.rollout import PathGenerationError, generate
+from belt_common.answering_node import AnsweringNode
 from belt_common.collision import build_collision_model
 from belt_common.joint_states import JointStateMonitor
 from belt_common.kinematics import Kinematics
@@ -62,7 +62,7 @@ TILT_TOLERANCE = 0.005       # of the tilt's sine
 CLEARANCE_TOLERANCE = 0.0005  # m
 
 
-class PolicyServerNode(Node):
+class PolicyServerNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__('policy_server')

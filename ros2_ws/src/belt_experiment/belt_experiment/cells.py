@@ -166,15 +166,18 @@ class LocalCells:
 
 
 class CellActor:
-    """A Ray actor: one cell on the node Ray places it on (see RayCells)."""
+    """A Ray actor: one cell on the node Ray places it on (see RayCells). A cell given the
+    run's inputs works in a directory of its own, removed when it stops, unless an episode
+    failed there: then its logs stay for the user to read."""
 
     def __init__(self, settings: CellSettings, index: int, domain: int,
                  inputs: dict[str, bytes] | None) -> None:
         _enter_cell_environment(domain)
         self.index, self.local = index, inputs is not None
+        self.work, self.keep_work = None, False
         if self.local:
             # A directory of this node's own: the run's inputs written there, bags too.
-            work = Path(tempfile.mkdtemp(prefix=f'belt_cell_{index}_'))
+            work = self.work = Path(tempfile.mkdtemp(prefix=f'belt_cell_{index}_'))
             for relative, data in inputs.items():
                 (work / relative).parent.mkdir(parents=True, exist_ok=True)
                 (work / relative).write_bytes(data)
@@ -199,9 +202,13 @@ class CellActor:
             if not path.exists():
                 path.write_bytes(checkpoint)
             spec = replace(spec, policy=str(path))
-        record = self.cell.episode(spec, self.settings.offline_bag,
-                                   self.settings.base_T_pulley, self.settings.base_T_start,
-                                   self.settings.base_frame)
+        try:
+            record = self.cell.episode(spec, self.settings.offline_bag,
+                                       self.settings.base_T_pulley, self.settings.base_T_start,
+                                       self.settings.base_frame)
+        except Exception:
+            self.keep_work = True
+            raise
         if not self.local:
             return record, None
         bag_dir = self.settings.run_dir / 'bags' / spec.id
@@ -213,6 +220,8 @@ class CellActor:
 
     def stop(self) -> None:
         self.cell.stop()
+        if self.work is not None and not self.keep_work:
+            shutil.rmtree(self.work, ignore_errors=True)
 
 
 class RayCells:

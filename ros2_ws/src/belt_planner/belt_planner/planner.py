@@ -32,11 +32,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from belt_common.answering_node import AnsweringNode
 from belt_common.bags import BagError
 from belt_common.joint_states import FIRST_JOINT_STATE_WAIT, JointStateMonitor
 from belt_common.messages import joint_path_to_message, path_message
@@ -56,7 +56,7 @@ from belt_planner.planner_config import NODE, PACKAGE, SETTINGS, build_config
 from belt_planner.problem import PlanningError
 
 
-class PlannerNode(Node):
+class PlannerNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__(NODE)

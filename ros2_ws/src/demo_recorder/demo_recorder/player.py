@@ -24,7 +24,6 @@ from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -34,6 +33,7 @@ from rclpy.qos import (
 )
 from rosgraph_msgs.msg import Clock
 
+from belt_common.answering_node import AnsweringNode
 from belt_common.messages import message_class
 from belt_common.node_main import init_rclpy
 from belt_common.parameters import NodeParameters
@@ -84,7 +84,7 @@ def qos_profile(offered: OfferedQos) -> QoSProfile:
         liveliness_lease_duration=Duration(nanoseconds=offered.liveliness_lease_duration_ns))
 
 
-class PlayerNode(Node):
+class PlayerNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__('player')

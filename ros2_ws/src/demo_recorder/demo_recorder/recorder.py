@@ -37,12 +37,12 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock as RosClock
 from rclpy.clock_type import ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from belt_common.answering_node import AnsweringNode
 from belt_common.bags import BagError, qos_profiles_yaml
 from belt_common.messages import message_class
 from belt_common.node_main import run_node
@@ -130,7 +130,7 @@ def episode_directory(output_dir: Path) -> Path:
     return candidate
 
 
-class RecorderNode(Node):
+class RecorderNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__('recorder')

@@ -36,11 +36,11 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Path
-from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from belt_common.answering_node import AnsweringNode
 from belt_common.kinematics import Kinematics
 from belt_common.messages import joint_path_from_message, pose_to_matrix, time_to_nanoseconds
 from belt_common.node_main import run_node
@@ -64,7 +64,7 @@ MAX_START_DELAY = 10.0  # s a reference's stamp may lie ahead of this node's clo
 DIAGNOSTICS_PERIOD = 1.0  # s, diagnostic_updater's default
 
 
-class HybridControllerNode(Node):
+class HybridControllerNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__(NODE)

@@ -31,9 +31,9 @@ import json
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Path
-from rclpy.node import Node
 from std_msgs.msg import String
 
+from belt_common.answering_node import AnsweringNode
 from belt_common.messages import time_to_nanoseconds
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
@@ -82,7 +82,7 @@ class StampedSamples:
         return max(stamps), self._samples[max(stamps)]
 
 
-class OperatorNode(Node):
+class OperatorNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__(NODE)

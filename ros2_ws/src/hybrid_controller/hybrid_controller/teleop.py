@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from belt_common.answering_node import AnsweringNode
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import STATE_PUBLISHER_QOS
@@ -44,7 +44,7 @@ class TeleopConfig:
     hold: float
 
 
-class TeleopNode(Node):
+class TeleopNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__('teleop')

@@ -32,13 +32,13 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, Vector3Stamped, WrenchStamped
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
+from belt_common.answering_node import AnsweringNode
 from belt_common.messages import matrix_to_pose
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
@@ -75,7 +75,7 @@ def _stamp(seconds: float):
     return message
 
 
-class SimNode(Node):
+class SimNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__(NODE)
