@@ -8,6 +8,11 @@ default 500 Hz. The in-run baseline is the same command sequence on the arm with
 belt. Reports the real-time factor of both, the belt's widest gap between nodes (its
 largest edge stretch) and fastest node over the run, and whether two runs of the same
 seed give bitwise identical joint and belt trajectories.
+
+Then the seating motion's robustness (`sim_bridge.robustness`): `--perturbed` runs of it,
+open loop, displaced, let go early or swung across on randomised truths, counting the
+simulation faults; its peak tension on the nominal world; and its successes on `--truths`
+randomised truths (seeds 500 on: tuning seeds, never the held-out ones).
 """
 
 from __future__ import annotations
@@ -21,7 +26,9 @@ from bench_output import write_figures
 
 from belt_common.kinematics import Kinematics
 from sim_bridge.pull_test import PullSchedule, run
-from sim_bridge.truth import sample_truth
+from sim_bridge.robustness import KINDS, perturbed_run
+from sim_bridge.seating import run_motion
+from sim_bridge.truth import nominal_truth, sample_truth
 from sim_bridge.world import SimWorld
 
 SCHEDULE = PullSchedule(rates=(0.004, 0.016, 0.064, 0.016), amplitude=0.006, hold=0.2)
@@ -87,11 +94,54 @@ def deterministic(seed: int) -> bool:
     return all(np.array_equal(a, b) for a, b in zip(*trajectories))
 
 
+def robustness(runs: int, truths: int) -> dict:
+    """The seating motion's figures: perturbed runs and their faults, the nominal peak
+    tension, the successes on randomised truths."""
+    world, kinematics = SimWorld(), Kinematics()
+    results = []
+    for index in range(runs):
+        results.append(perturbed_run(world, kinematics, index))
+        if (index + 1) % 20 == 0:
+            print(f'[sim bench] perturbed runs: {index + 1}/{runs}, faults so far '
+                  f'{sum(r.fault is not None for r in results)}', flush=True)
+    world.reset(nominal_truth(world.nominal_board))
+    nominal = run_motion(world, kinematics, world.nominal_board)
+    successes, peaks = 0, []
+    for seed in range(500, 500 + truths):
+        world.reset(sample_truth(world.nominal_board, seed))
+        run = run_motion(world, kinematics, world.nominal_board)
+        successes += run.success
+        peaks.append(float(run.metrics['peak_tension_n']))
+    world.close()
+    faults = [f'run {r.index} ({r.kind}): {r.fault}' for r in results if r.fault is not None]
+    return {
+        'perturbed_runs': runs,
+        'simulation_faults': len(faults),
+        'faults': faults,
+        'perturbed_by_kind': {kind: {
+            'runs': sum(r.kind == kind for r in results),
+            'seated': sum(r.kind == kind and r.success for r in results),
+            'caught_on_itself': sum(r.kind == kind and r.caught_on_itself for r in results)}
+            for kind in KINDS},
+        'perturbed_peak_tension_n_max': max(r.peak_tension_n for r in results),
+        'perturbed_edge_stretch_mm_max': 1e3 * max(r.max_edge_stretch_m for r in results),
+        'perturbed_node_speed_mps_max': max(r.max_belt_speed_mps for r in results),
+        'nominal_seated': nominal.success,
+        'nominal_peak_tension_n': float(nominal.metrics['peak_tension_n']),
+        'random_truths': truths,
+        'random_truth_successes': successes,
+        'random_truth_peak_tension_n_max': max(peaks),
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', type=Path, required=True)
     parser.add_argument('--seconds', type=float, default=60.0)
     parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--perturbed', type=int, default=201,
+                        help='perturbed seating runs (default 201: 67 of each kind)')
+    parser.add_argument('--truths', type=int, default=20)
     args = parser.parse_args()
     baseline = timed_run(False, args.seconds, args.seed)
     belt = timed_run(True, args.seconds, args.seed)
@@ -105,6 +155,7 @@ def main() -> int:
         'simulated_s': belt['simulated_s'],
         'wall_s': belt['wall_s'],
         'physics_rate_hz': 500,
+        **robustness(args.perturbed, args.truths),
     }
     write_figures(args.json, result)
     return 0

@@ -117,6 +117,10 @@ def failure_reason(outcome: str, metrics: dict) -> str:
         reasons.append('not seated on the target pulley')
     if not metrics.get('loops_other', True):
         reasons.append('off the large pulley')
+    if metrics.get('caught_on_itself', False):
+        first, second = metrics['closest_strands_edges']
+        reasons.append(f'caught on itself (edges {first} and {second} '
+                       f'{1e3 * metrics["closest_strands_m"]:.1f} mm apart)')
     if metrics.get('seated_target', True) and metrics.get('loops_other', True) \
             and not metrics.get('seated', True):
         reasons.append(f'out of the groove plane by '

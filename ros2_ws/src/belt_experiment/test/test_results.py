@@ -49,8 +49,13 @@ def test_failure_reasons_name_what_went_wrong():
     assert failure_reason('released', {**seated, 'seated': False,
                                        'max_height_off_groove_plane_m': 0.0042}) == \
         'out of the groove plane by 4.2 mm'
-    assert failure_reason('released', {**seated, 'reason': 'belt caught on itself'}) == \
-        'belt caught on itself'
+    assert failure_reason('released', {**seated, 'caught_on_itself': True,
+                                       'closest_strands_edges': [8, 71],
+                                       'closest_strands_m': 0.00401}) == \
+        'caught on itself (edges 8 and 71 4.0 mm apart)'
+    assert failure_reason('released', {**seated, 'reason': 'simulation fault: non-finite '
+                                       'state at 2.000 s'}) == \
+        'simulation fault: non-finite state at 2.000 s'
 
 
 def test_a_table_row_counts_successes_inside_the_band():

@@ -20,6 +20,15 @@ the physical one at any step. Contacts take part in that solve (a touching node 
 along its surfaces, or sticks by Coulomb's law) and are then enforced by projection out of
 the task board's solids, the same primitives PyBullet builds from the task board.
 
+Self-contact. The belt is a tube of its cross-section's diameter round the centre line:
+after the edge solve of every substep, any two edges at least three apart round the ring
+whose centre lines come nearer than one diameter are pushed apart (mass-weighted, along
+their closest points' line, friction taking back their relative sliding up to the belt's
+Coulomb coefficient times the push, inelastic), before the board's solids push out what
+still penetrates them. Without it crossing strands passed through each other, and a belt
+doubled in a groove made the solve blow up. `Belt.fault` checks every step for the
+signs of a solve gone wrong; `Belt.closest_strands` tells a belt caught on itself.
+
 Mass scaling: the solver accelerates `inertial_mass` (default 0.15 kg) while gravity pulls
 with the belt's own weight; a heavier inertia keeps the per-substep motion near kinks small
 (what matters is substep^2 / mass). Its costs: an inertial force of inertial_mass x
@@ -38,6 +47,19 @@ from belt_description.task_board import TaskBoard
 from sim_bridge import belt_kernels
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  # m/s^2, base frame (z up)
+# Bounds a belt of the task stays well inside, which a solve that blew up passes at once
+# (10^12 N was seen before self-contact). Where the belt snaps off a flange's rim or is let
+# go under tension, an edge stretches by a few millimetres for a substep (the push out of
+# the rim moves a node far) and the freed part springs back at 10-25 m/s, as a real belt
+# does (its strain times its elastic wave speed, sqrt(EA / mass per length) ~ 200 m/s).
+# docs/SIM_BRIDGE.md has the largest values of the robustness runs.
+MAX_EDGE_STRETCH = 0.010  # m: an edge at three times its 5 mm rest length
+MAX_NODE_SPEED = 100.0    # m/s
+# Tension beyond k d is the damping term lambda d d_dot: a third of k d when the loop
+# stretches at 0.1 m/s (identified lambda), 3 times k d only at 0.6 m/s, which no gripper
+# motion of the task reaches: a jittering solve's rate does.
+MAX_TENSION_RATIO = 3.0   # times k d, plus
+MAX_TENSION_EXCESS = 5.0  # N
 
 
 @dataclass(frozen=True)
@@ -55,6 +77,7 @@ class BeltParameters:
     #                           narrower than the 3 mm flanges, so a flange cannot slip through
     rate_filter_time: float = 0.01  # s, low-pass of the elongation rate the damping uses
     #                           (see Belt.step: the solve's length jitter is not the loop's rate)
+    self_contact: bool = True  # strands touch each other (off only to measure what it costs)
 
     def __post_init__(self) -> None:
         for name in ('rest_length', 'axial_stiffness', 'diameter', 'mass', 'inertial_mass'):
@@ -311,6 +334,30 @@ class Belt:
     def max_speed(self) -> float:
         return float(np.max(np.linalg.norm(self._velocities, axis=1)))
 
+    def closest_strands(self) -> tuple[float, int, int]:
+        """Smallest distance (m) between the centre lines of two edges that could touch
+        (three or more apart round the ring), and those two edges."""
+        distance, first, second = belt_kernels.closest_strands(self._positions)
+        return float(distance), int(first), int(second)
+
+    def fault(self) -> str | None:
+        """What is wrong with the state after the last step, if it is not a belt's state
+        (a solve that blew up): None when all is well."""
+        if not (np.all(np.isfinite(self._positions)) and np.all(np.isfinite(self._velocities))
+                and np.all(np.isfinite(self.edge_force))):
+            return 'non-finite state'
+        stretch = self.max_edge_stretch()
+        if stretch > MAX_EDGE_STRETCH:
+            return f'edge stretched {1e3 * stretch:.2f} mm (bound {1e3 * MAX_EDGE_STRETCH:g} mm)'
+        speed = self.max_speed()
+        if speed > MAX_NODE_SPEED:
+            return f'node at {speed:.1f} m/s (bound {MAX_NODE_SPEED:g} m/s)'
+        elastic = self.parameters.loop_stiffness * max(self.elongation(), 0.0)
+        if self.tension() > MAX_TENSION_RATIO * elastic + MAX_TENSION_EXCESS:
+            return (f'tension {self.tension():.1f} N where the elongation gives '
+                    f'{elastic:.1f} N')
+        return None
+
     # --- grasp ---------------------------------------------------------------------------
     def grasp(self, base_p_gripper: np.ndarray, reach: float) -> bool:
         """Hold the node nearest the gripper point if it is within `reach` (m)."""
@@ -344,7 +391,7 @@ class Belt:
             self._positions, self._velocities, self.edge_force, self.stuck, held, start_hold,
             end_hold, dt, parameters.substeps, self.rest_edge, self.edge_stiffness,
             self._inverse_mass, self._gravity, parameters.friction, parameters.drag,
-            self.radius, self._cylinders, self._plate)
+            self.radius, self._cylinders, self._plate, parameters.self_contact)
         # The loop's damping lambda d d_dot, shared by every edge: it adds to the tension the
         # belt pulls with (on the gripper, in the reported tension), while the nodes' motion
         # is damped by backward Euler itself. (Integrated into that motion explicitly it

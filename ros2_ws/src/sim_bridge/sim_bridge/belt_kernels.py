@@ -15,6 +15,134 @@ from numba import njit
 
 STICK_SPEED = 1e-3     # m/s: a node slipping slower than this may stick
 AXIAL_COSINE = 0.7     # a normal this close to the pulley axis belongs to a face
+# Edges this many apart round the ring or more can touch each other (self-contact). Nearer
+# ones are the belt's own bend: two edges apart meet only in a fold tighter than the belt
+# is thick, which the node spacing (5 mm, more than the 4 mm cross-section) already resolves.
+SELF_CONTACT_SEPARATION = 3
+
+
+@njit(cache=True, inline='always')
+def _closest_on_segments(p0, p1, q0, q1):
+    """Parameters (s, t) in [0, 1] of the closest points of segments p0-p1 and q0-q1."""
+    d1x, d1y, d1z = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    d2x, d2y, d2z = q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]
+    rx, ry, rz = p0[0] - q0[0], p0[1] - q0[1], p0[2] - q0[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    denominator = a * e - b * b
+    s = 0.0
+    if denominator > 1e-18 * a * e:   # not parallel: the lines' closest point, clamped
+        s = min(max((b * f - c * e) / denominator, 0.0), 1.0)
+    t = (b * s + f) / e if e > 1e-18 else 0.0
+    if t < 0.0:
+        t = 0.0
+        s = min(max(-c / a, 0.0), 1.0) if a > 1e-18 else 0.0
+    elif t > 1.0:
+        t = 1.0
+        s = min(max((b - c) / a, 0.0), 1.0) if a > 1e-18 else 0.0
+    return s, t
+
+
+@njit(cache=True)
+def closest_strands(positions):
+    """The smallest distance between the centre lines of two edges that may touch (at least
+    SELF_CONTACT_SEPARATION apart round the ring), and the pair's first edges."""
+    n = positions.shape[0]
+    closest, first, second = 1e9, -1, -1
+    for e in range(n):
+        for g in range(e + SELF_CONTACT_SEPARATION, n):
+            if g - e > n - SELF_CONTACT_SEPARATION:
+                break
+            a1, b1 = (e + 1) % n, (g + 1) % n
+            s, t = _closest_on_segments(positions[e], positions[a1], positions[g],
+                                        positions[b1])
+            distance = 0.0
+            for axis in range(3):
+                distance += ((1.0 - s) * positions[e, axis] + s * positions[a1, axis]
+                             - (1.0 - t) * positions[g, axis] - t * positions[b1, axis]) ** 2
+            distance = math.sqrt(distance)
+            if distance < closest:
+                closest, first, second = distance, e, g
+    return closest, first, second
+
+
+@njit(cache=True)
+def separate_strands(positions, start, weights, diameter, friction, pushes):
+    """Push apart every pair of edges closer than the belt's diameter (self-contact), one
+    Gauss-Seidel pass; friction takes back the contact points' relative sliding since
+    `start`, up to `friction` times the push. `weights[i]` is node i's inverse mass (0:
+    fixed); `pushes[i]` gets the sum of node i's normal pushes. Returns the number of
+    touching pairs."""
+    n = positions.shape[0]
+    middles = np.empty((n, 3))
+    reach = np.empty(n)
+    for e in range(n):
+        f = (e + 1) % n
+        for axis in range(3):
+            middles[e, axis] = 0.5 * (positions[e, axis] + positions[f, axis])
+        reach[e] = 0.5 * _distance(positions, f, positions, e)
+    touching = 0
+    normal = np.empty(3)
+    sliding = np.empty(3)
+    for e in range(n):
+        for g in range(e + SELF_CONTACT_SEPARATION, n):   # each pair once
+            if g - e > n - SELF_CONTACT_SEPARATION:
+                break
+            near = reach[e] + reach[g] + diameter
+            if ((middles[e, 0] - middles[g, 0]) ** 2 + (middles[e, 1] - middles[g, 1]) ** 2
+                    + (middles[e, 2] - middles[g, 2]) ** 2) > near * near:
+                continue
+            a0, a1, b0, b1 = e, (e + 1) % n, g, (g + 1) % n
+            s, t = _closest_on_segments(positions[a0], positions[a1], positions[b0],
+                                        positions[b1])
+            length = 0.0
+            for axis in range(3):
+                normal[axis] = ((1.0 - s) * positions[a0, axis] + s * positions[a1, axis]
+                                - (1.0 - t) * positions[b0, axis] - t * positions[b1, axis])
+                length += normal[axis] ** 2
+            length = math.sqrt(length)
+            depth = diameter - length
+            if depth <= 0.0:
+                continue
+            touching += 1
+            if length < 1e-9:
+                continue    # exactly through each other: no direction to push in
+            for axis in range(3):
+                normal[axis] /= length
+            wa0, wa1 = weights[a0] * (1.0 - s), weights[a1] * s
+            wb0, wb1 = weights[b0] * (1.0 - t), weights[b1] * t
+            total = wa0 * (1.0 - s) + wa1 * s + wb0 * (1.0 - t) + wb1 * t
+            if total <= 0.0:
+                continue
+            # Relative sliding of the contact points during this substep, tangential part.
+            along = 0.0
+            for axis in range(3):
+                sliding[axis] = ((1.0 - s) * (positions[a0, axis] - start[a0, axis])
+                                 + s * (positions[a1, axis] - start[a1, axis])
+                                 - (1.0 - t) * (positions[b0, axis] - start[b0, axis])
+                                 - t * (positions[b1, axis] - start[b1, axis]))
+                along += sliding[axis] * normal[axis]
+            slide = 0.0
+            for axis in range(3):
+                sliding[axis] -= along * normal[axis]
+                slide += sliding[axis] ** 2
+            slide = math.sqrt(slide)
+            grip = min(1.0, friction * depth / slide) if slide > 1e-12 else 0.0
+            for axis in range(3):
+                move = (depth * normal[axis] - grip * sliding[axis]) / total
+                positions[a0, axis] += wa0 * move
+                positions[a1, axis] += wa1 * move
+                positions[b0, axis] -= wb0 * move
+                positions[b1, axis] -= wb1 * move
+                push = depth * normal[axis] / total
+                pushes[a0, axis] += wa0 * push
+                pushes[a1, axis] += wa1 * push
+                pushes[b0, axis] -= wb0 * push
+                pushes[b1, axis] -= wb1 * push
+    return touching
 
 
 @njit(cache=True, inline='always')
@@ -146,9 +274,10 @@ def _thomas(lower, diagonal, upper, rhs):
 @njit(cache=True, nogil=True)
 def step(positions, velocities, edge_force, stuck, held, hold_start, hold_end, dt,
          substeps, rest_edge, edge_stiffness, inverse_mass, gravity, friction, drag, radius,
-         cylinders, plate):
+         cylinders, plate, self_contact):
     """Advance by dt in `substeps` substeps, the held node moving from hold_start to
-    hold_end linearly (held < 0: nothing held)."""
+    hold_end linearly (held < 0: nothing held); strands touch each other if
+    `self_contact`."""
     n = positions.shape[0]
     solids = cylinders.shape[0] + 1
     distance = np.empty(solids)
@@ -165,19 +294,20 @@ def step(positions, velocities, edge_force, stuck, held, hold_start, hold_end, d
             hold[axis] = hold_start[axis] + (hold_end[axis] - hold_start[axis]) * index / substeps
         substep(positions, velocities, edge_force, stuck, held, hold, dt / substeps,
                 rest_edge, edge_stiffness, inverse_mass, gravity, friction, drag, radius,
-                cylinders, plate, basis, contacts, distance, normal)
+                cylinders, plate, basis, contacts, distance, normal, self_contact)
 
 
 @njit(cache=True)
 def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
             rest_edge, edge_stiffness, inverse_mass, gravity, friction, drag, radius,
-            cylinders, plate, basis, contacts, distance, normal):
+            cylinders, plate, basis, contacts, distance, normal, self_contact):
     """Advance the belt by one substep of dt (backward Euler, one Newton step).
 
     Predict from inertia, gravity and friction; solve every edge constraint at once with
     the contacts in the same solve (a touching node is stuck, i.e. fixed, or free only
-    along the surfaces it touches); push what still penetrates out (edge midpoints against
-    flange faces too); make contacts inelastic; evaluate the force law. Updates positions,
+    along the surfaces it touches); push strands that overlap apart (with friction), then
+    what still penetrates the board out (edge midpoints against flange faces too); make
+    contacts inelastic; evaluate the force law. Updates positions,
     velocities, edge_force and stuck in place; `basis` and `contacts` hold each node's
     contact normals (computed at the end for the next substep).
     """
@@ -286,7 +416,14 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
             positions[f, axis] += multipliers[e] * w_end[e, axis]
             positions[e, axis] -= multipliers[e] * w_start[e, axis]
 
-    # Push out of the solids (every penetrated one), then edge midpoints off flange faces.
+    # Strands off each other, then out of the solids (every penetrated one), then edge
+    # midpoints off flange faces: the board's solids are rigid, so they come last.
+    node_weights = np.empty(n)
+    for i in range(n):
+        node_weights[i] = 0.0 if i == held or stuck[i] else inverse_mass
+    pushes = np.zeros((n, 3))
+    if self_contact:
+        separate_strands(positions, start, node_weights, 2.0 * radius, friction, pushes)
     movable = np.ones(n, dtype=np.bool_)
     for i in range(n):
         if i == held or stuck[i]:
@@ -321,6 +458,13 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
         if i == held:
             contacts[i] = 0
             continue
+        pushed = math.sqrt(pushes[i, 0] ** 2 + pushes[i, 1] ** 2 + pushes[i, 2] ** 2)
+        if pushed > 0.0:   # the other strand stops this node, it does not fling it off
+            outward = (velocities[i, 0] * pushes[i, 0] + velocities[i, 1] * pushes[i, 1]
+                       + velocities[i, 2] * pushes[i, 2]) / pushed
+            if outward > 0.0:
+                for axis in range(3):
+                    velocities[i, axis] -= outward * pushes[i, axis] / pushed
         count = contact_basis(positions[i], radius, cylinders, plate, distance, normal,
                               basis[i])
         contacts[i] = count

@@ -11,6 +11,7 @@ from belt_description.task_board import Pulley, TaskBoard
 RADIAL_TOLERANCE = 0.0015  # m: node centre within this of the pitch circle counts as seated
 AXIAL_TOLERANCE = 0.0015   # m: ... and within this of the groove's mid-plane
 WRAP_MARGIN = 0.4          # rad: seated coverage may fall short of the open-belt wrap by this
+CAUGHT_TOLERANCE = 0.0005  # m: strands nearer than a diameter and this touch each other
 
 
 def wrap_angles(board: TaskBoard) -> dict[str, float]:
@@ -58,3 +59,12 @@ def seating(board_p_nodes: np.ndarray, board: TaskBoard) -> dict:
     metrics['seated'] = bool(seated[board.target] and seated[board.looped_on]
                              and metrics['max_height_off_groove_plane_m'] <= 2.0 * AXIAL_TOLERANCE)
     return metrics
+
+
+def strand_contact(closest: tuple[float, int, int], diameter: float) -> dict:
+    """Is the belt caught on itself (two strands crossed or doubled, touching)? From the
+    closest two edges that could touch (`Belt.closest_strands`: distance, edges). A belt
+    seated on both pulleys has none nearer than about 10 mm."""
+    distance, first, second = closest
+    return {'closest_strands_m': distance, 'closest_strands_edges': [first, second],
+            'caught_on_itself': bool(distance < diameter + CAUGHT_TOLERANCE)}

@@ -13,10 +13,9 @@ Speaks the UR driver's interface (`/joint_states`, `/force_torque_sensor_broadca
   (`/human/wrench`) stamped t is applied at the first step at or after t + `human_delay`;
   once pushes come after a reset, the sim waits (up to `lockstep_timeout`) for the push that
   is due before each step, so the same pushes land on the same steps however fast each
-  process runs. A recorder that
-  reports its progress (`recorder_progress_topic`) is waited for too, when it is more than
-  `recorder_window` of sim time behind (`recorder_hold.py`): it slows the lockstep down
-  instead of losing messages.
+  process runs. A recorder that reports its progress (`recorder_progress_topic`) is waited
+  for too, when it is more than `recorder_window` of sim time behind (`recorder_hold.py`):
+  it slows the lockstep down instead of losing messages.
 
 An episode's events can be put on sim time in advance (`schedule.release_at`,
 `schedule.hold_at`): the gripper lets go, and the sim stops stepping (so `~/evaluate` sees
@@ -340,8 +339,12 @@ class SimNode(AnsweringNode):
             step = not self._hold_for_command
             if step:
                 self._apply_inputs()
+                healthy = world.fault is None
                 world.step()
                 self._total_steps += 1
+                if healthy and world.fault is not None:
+                    self.get_logger().error(f'simulation fault: {world.fault}; the belt is '
+                                            'stopped until the next reset')
             sim_time = self._total_steps * world.timestep
             with self._input_lock:
                 # A lockstep controller answers each state; a reset from now on knows an
@@ -450,11 +453,13 @@ class SimNode(AnsweringNode):
             tension = self.world.belt.tension() if self.world.belt is not None else 0.0
             holding = self.world.holding
             episode = self.world.time
+            fault = self.world.fault
         values = {'time_mode': self.time_mode, 'sim_time_s': f'{steps * self.world.timestep:.3f}',
                   'episode_time_s': f'{episode:.3f}',
                   'real_time_factor': f'{self._real_time_factor:.2f}',
                   'controller_in_lockstep': str(self._controller_present),
                   'belt_tension_n': f'{tension:.3f}', 'holding_belt': str(holding),
+                  'simulation_fault': fault or '',
                   **{name: str(value) for name, value in self._stats.items()},
                   **{name: str(value) for name, value in self._recorder_statistics().items()}}
         level = DiagnosticStatus.OK
@@ -463,6 +468,8 @@ class SimNode(AnsweringNode):
             level, message = DiagnosticStatus.WARN, 'commands missed the lockstep'
         if self._recorder_hold.timeouts:
             level, message = DiagnosticStatus.WARN, 'a recorder stopped reporting its progress'
+        if fault is not None:
+            level, message = DiagnosticStatus.ERROR, f'simulation fault: {fault}'
         status = DiagnosticStatus(level=level, name='sim: physics', message=message,
                                   hardware_id='pybullet',
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])

@@ -37,7 +37,7 @@ from sim_bridge.belt import (
     seated_path,
     start_path,
 )
-from sim_bridge.evaluation import seating
+from sim_bridge.evaluation import seating, strand_contact
 from sim_bridge.truth import Truth, nominal_truth, true_board
 
 GRAVITY = -9.81         # m/s^2
@@ -145,6 +145,7 @@ class SimWorld:
         self.max_edge_stretch = 0.0
         self.max_belt_speed = 0.0
         self.elongation_rate = 0.0
+        self.fault: str | None = None  # the first simulation fault of the episode
 
     def set_arm(self, q: np.ndarray) -> None:
         """Place the arm at q at rest and hold it there."""
@@ -241,13 +242,20 @@ class SimWorld:
         """Advance one timestep."""
         client = self.client
         tcp = self.gripper_position()
-        if self.belt is not None:
+        if self.belt is not None and self.fault is None:
             self.belt.step(self.timestep, tcp)
-            if self.holding:
-                client.applyExternalForce(self.robot_id, self._gripper_link,
-                                          list(self.belt.gripper_force), list(tcp),
-                                          pybullet.WORLD_FRAME)
-            self._record_belt()
+            fault = self.belt.fault()
+            if fault is not None:
+                # The belt's state is no belt's any more: it stops (and pulls on nothing)
+                # for the rest of the episode, whose evaluation names the fault.
+                self.fault = f'{fault} at {self.time + self.timestep:.3f} s'
+                self.belt.release()
+            else:
+                if self.holding:
+                    client.applyExternalForce(self.robot_id, self._gripper_link,
+                                              list(self.belt.gripper_force), list(tcp),
+                                              pybullet.WORLD_FRAME)
+                self._record_belt()
         if np.any(self._human_force) or np.any(self._human_torque):
             tool = client.getLinkState(self.robot_id, self._tool_link,
                                        computeForwardKinematics=True)[4]
@@ -356,7 +364,14 @@ class SimWorld:
         metrics: dict = {'episode_duration_s': self.time}
         if self.belt is None:
             return {**metrics, 'success': False, 'seated': False, 'reason': 'no belt'}
+        if self.fault is not None:
+            return {**metrics, 'success': False, 'seated': False,
+                    'simulation_fault': self.fault, 'peak_tension_n': self.peak_tension,
+                    'tension_limit_n': tension_limit,
+                    'reason': f'simulation fault: {self.fault}'}
         metrics.update(seating(self.belt.board_positions(), self.board))
+        metrics.update(strand_contact(self.belt.closest_strands(),
+                                      self.belt.parameters.diameter))
         metrics.update({
             'released': not self.holding,
             'tension_n': self.belt.tension(),
@@ -368,7 +383,8 @@ class SimWorld:
             'max_belt_speed_mps': self.max_belt_speed,
         })
         metrics['success'] = bool(metrics['seated'] and metrics['released']
-                                  and metrics['peak_tension_ok'])
+                                  and metrics['peak_tension_ok']
+                                  and not metrics['caught_on_itself'])
         return metrics
 
     def close(self) -> None:

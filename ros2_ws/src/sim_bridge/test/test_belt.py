@@ -1,6 +1,7 @@
 """The belt model: solver, contact geometry against PyBullet, tension law, pull test data."""
 
 import csv
+import dataclasses
 
 import numpy as np
 import pybullet
@@ -13,7 +14,7 @@ from belt_common.kinematics import Kinematics
 from belt_description.task_board import load_task_board
 from sim_bridge import belt_kernels
 from sim_bridge.belt import Belt, BeltParameters, BoardSolids, resample_closed, seated_path
-from sim_bridge.evaluation import seating
+from sim_bridge.evaluation import seating, strand_contact
 from sim_bridge.pull_test import CSV_HEADER, PullSchedule, run, write_bag, write_csv
 from sim_bridge.truth import nominal_truth
 from sim_bridge.world import SimWorld
@@ -177,3 +178,64 @@ def test_pull_test_bag_reads_back_with_the_mcap_library(pull_rows, tmp_path):
             assert channel.topic == '/sim/belt_state'
             decoded.append((message.log_time * 1e-9, ros.vector.x, ros.vector.y, ros.vector.z))
     assert np.allclose(np.array(decoded), rows, atol=1e-9)
+
+
+def push_one_strand_across_the_other(parameters: BeltParameters,
+                                     jump: float | None = None) -> tuple[Belt, float, list]:
+    """Hold the seated belt's +y span at its middle and carry it 50 mm in -y in 1 s, through
+    where the -y span runs, then hold it there 0.5 s (or jump the gripper by `jump` in one
+    step): the belt, the closest the strands came (m), the faults of each step."""
+    belt = seated_belt(parameters)
+    board_p = belt.board_positions()
+    held = int(np.argmin(np.linalg.norm(board_p - [-0.008, 0.024, 0.03], axis=1)))
+    base_p_start = belt.positions[held].copy()
+    assert belt.grasp(base_p_start, 0.001)
+    across = BOARD.base_T_board[:3, :3] @ np.array([0.0, -1.0, 0.0])
+    closest, faults = np.inf, []
+    for step in range(1, 751 if jump is None else 2):
+        carried = jump if jump is not None else 0.05 * min(step / 500, 1.0)
+        belt.step(0.002, base_p_start + carried * across)
+        closest = min(closest, belt.closest_strands()[0])
+        faults.append(belt.fault())
+    return belt, closest, faults
+
+
+def test_strands_pushed_across_each_other_stay_a_belt_diameter_apart():
+    truth = nominal_truth(BOARD)
+    parameters = BeltParameters(truth.rest_length, truth.axial_stiffness, truth.damping,
+                                truth.friction)
+    belt, closest, faults = push_one_strand_across_the_other(parameters)
+    assert closest >= parameters.diameter - 5e-5  # 4 mm, less 0.05 mm
+    assert faults == [None] * 750
+    # The carried strand did reach the other one: it pushed it along, stretching the belt.
+    assert belt.tension() > 40.0
+    # Without self-contact the same motion passes one strand through the other.
+    _, through, _ = push_one_strand_across_the_other(
+        dataclasses.replace(parameters, self_contact=False))
+    assert through < 1e-4
+
+
+def test_a_step_that_tears_the_belt_apart_is_a_fault_not_a_belt_state():
+    truth = nominal_truth(BOARD)
+    parameters = BeltParameters(truth.rest_length, truth.axial_stiffness, truth.damping,
+                                truth.friction)
+    # The gripper jumps 80 mm in one 2 ms step: no arm can, a solve must not pretend.
+    _, _, faults = push_one_strand_across_the_other(parameters, jump=0.08)
+    assert faults[0] is not None and faults[0].startswith('edge stretched')
+    belt = seated_belt(parameters)
+    belt.step(0.002)
+    assert belt.fault() is None
+    belt._velocities[3, 0] = np.nan  # what a blown-up solve leaves
+    assert belt.fault() == 'non-finite state'
+
+
+def test_the_evaluator_tells_a_belt_caught_on_itself():
+    truth = nominal_truth(BOARD)
+    parameters = BeltParameters(truth.rest_length, truth.axial_stiffness, truth.damping,
+                                truth.friction)
+    crossed, _, _ = push_one_strand_across_the_other(parameters)
+    caught = strand_contact(crossed.closest_strands(), parameters.diameter)
+    assert caught['caught_on_itself']
+    assert caught['closest_strands_m'] == pytest.approx(parameters.diameter, abs=5e-5)
+    seated = strand_contact(seated_belt(parameters).closest_strands(), parameters.diameter)
+    assert not seated['caught_on_itself'] and seated['closest_strands_m'] > 0.009

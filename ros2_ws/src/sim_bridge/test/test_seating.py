@@ -2,10 +2,13 @@
 the belt (success); the same motion stopped short, shifted off the groove, or letting go
 early does not."""
 
+import numpy as np
 import pytest
 
 from belt_common.kinematics import Kinematics
+from sim_bridge.belt import MAX_EDGE_STRETCH, MAX_NODE_SPEED
 from sim_bridge.evaluation import WRAP_MARGIN
+from sim_bridge.robustness import KINDS, displaced, perturbed_run
 from sim_bridge.seating import MotionVariant, path_with_variant, run_motion
 from sim_bridge.world import SimWorld
 
@@ -70,3 +73,20 @@ def test_variants_change_the_path_as_asked(cell):
     assert shifted[1:, 1] - path[1:, 1] == pytest.approx([0.006] * (len(path) - 1))
     with pytest.raises(ValueError, match='stop_fraction'):
         MotionVariant(stop_fraction=1.5)
+
+
+def test_perturbed_runs_of_every_kind_keep_the_solve_sound(cell):
+    world, kinematics = cell
+    runs = [perturbed_run(world, kinematics, index) for index in range(6)]
+    assert [run.kind for run in runs] == list(KINDS) * 2
+    assert [run.fault for run in runs] == [None] * 6
+    # Room left below the bounds: 4.3 mm and 12.6 m/s at most in these six (a release
+    # under tension).
+    assert max(run.max_edge_stretch_m for run in runs) < 0.5 * MAX_EDGE_STRETCH
+    assert max(run.max_belt_speed_mps for run in runs) < 0.5 * MAX_NODE_SPEED
+    displaced_board = displaced(world.nominal_board, np.random.default_rng(0), amount=0.0015)
+    for nominal, moved in zip(world.nominal_board.seating_motion.via,
+                              displaced_board.seating_motion.via):
+        assert abs(moved.radius - nominal.radius) <= 0.0015
+        assert abs(moved.angle - nominal.angle) * nominal.radius <= 0.0015 + 1e-12
+        assert -0.00075 <= moved.height - nominal.height <= 0.0015

@@ -211,3 +211,21 @@ def test_evaluation_tells_a_seated_belt_from_the_start_and_a_dropped_belt(belt_w
     strict = belt_world.evaluate(1.0)  # a limit below the seated tension itself
     belt_world.step()
     assert not belt_world.evaluate(1.0)['success'] or strict['peak_tension_n'] < 1.0
+
+
+def test_a_simulation_fault_stops_the_belt_and_is_the_episodes_verdict(belt_world):
+    belt_world.reset(nominal_truth(belt_world.nominal_board), belt_shape='seated')
+    for _ in range(10):
+        belt_world.step()
+    assert belt_world.fault is None and 'simulation_fault' not in belt_world.evaluate(40.0)
+    belt_world.belt._velocities[5, 2] = np.inf  # what a solve that blew up leaves behind
+    belt_world.step()
+    assert belt_world.fault == 'non-finite state at 0.022 s'
+    for _ in range(50):  # the arm goes on; the belt stays stopped and pulls on nothing
+        belt_world.step()
+    assert np.all(np.isfinite(belt_world.joints().position))
+    metrics = belt_world.evaluate(40.0)
+    assert not metrics['success'] and metrics['simulation_fault'] == belt_world.fault
+    assert metrics['reason'] == 'simulation fault: non-finite state at 0.022 s'
+    belt_world.reset(nominal_truth(belt_world.nominal_board), belt_shape='seated')
+    assert belt_world.fault is None
