@@ -140,7 +140,8 @@ def main() -> int:
     parser.add_argument('--seconds', type=float, default=60.0)
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--perturbed', type=int, default=201,
-                        help='perturbed seating runs (default 201: 67 of each kind)')
+                        help='perturbed seating runs (default 201: 67 of each kind; 0 with '
+                        '--truths 0: the real-time factors only)')
     parser.add_argument('--truths', type=int, default=20)
     args = parser.parse_args()
     baseline = timed_run(False, args.seconds, args.seed)
@@ -155,7 +156,7 @@ def main() -> int:
         'simulated_s': belt['simulated_s'],
         'wall_s': belt['wall_s'],
         'physics_rate_hz': 500,
-        **robustness(args.perturbed, args.truths),
+        **(robustness(args.perturbed, args.truths) if args.perturbed and args.truths else {}),
     }
     write_figures(args.json, result)
     return 0

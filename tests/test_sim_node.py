@@ -217,7 +217,7 @@ def test_the_seating_motion_sent_as_commands_is_judged_a_success(client, tmp_pat
         client.commands, client.belt_states, client.joint_states = None, {}, []
     assert evaluation.success, metrics
     assert metrics['seated'] and metrics['released'] and metrics['lockstep_misses'] == 0
-    assert metrics['peak_tension_n'] < 32.0  # the world module's run: 26.2 N
+    assert metrics['peak_tension_n'] < 32.0  # the world module's run: 23.9 N
 
 
 def test_services_truth_and_pulley_poses(client, tmp_path):

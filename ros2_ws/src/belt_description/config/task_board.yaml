@@ -52,6 +52,8 @@ task:
       - [0.7854, 0.028, 0.005]   # +45 deg, down: the +y strand slips off the flange
       - [0.7854, 0.027, 0.003]   # into the groove plane
       - [0.0, 0.024, 0.003]      # back: the +y strand hooks into the groove
-      - [-1.0472, 0.025, 0.004]  # -60 deg: the -y strand slips off the flange
-      - [-1.0472, 0.025, 0.0]    # into the groove plane
+      - [-0.6109, 0.0235, 0.0035]  # -35 deg, 0.5 mm in: the -y strand rides the flange's
+      #                              rim with less stretch (the peak was here: 26 N, now 24)
+      - [-1.0472, 0.0245, 0.0035]  # -60 deg: the -y strand slips off the flange
+      - [-1.0472, 0.0245, 0.0]   # into the groove plane
       - [0.0, 0.024, 0.0]        # back to the goal: both strands in the groove

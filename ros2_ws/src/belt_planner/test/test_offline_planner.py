@@ -82,13 +82,14 @@ def test_a_pulley_11_mm_in_is_refused_as_slack(planner):
 
 
 def test_a_waypoint_the_belt_cannot_pass_in_tension_is_refused(planner):
-    # Pulley 5 mm nearer the large one and 5 mm to +y: the goal is in the band, but at the
-    # -60 deg waypoint the model's belt is slack everywhere in the tolerance box.
-    target = target_at(planner, [-0.005, 0.005])
+    # Pulley 6 mm nearer the large one and 5 mm to +y: the goal is in the band, but at the
+    # first waypoint (over the far side) the model's belt is slack everywhere in the
+    # tolerance box.
+    target = target_at(planner, [-0.006, 0.005])
     with pytest.raises(PlanningError) as refusal:
         planner.plan(planner.kinematics.config.home, target)
     assert refusal.value.cause == 'via_force'
-    assert 'waypoint 4' in str(refusal.value) and 'outside the force band [1, 35] N' in str(
+    assert 'waypoint 0' in str(refusal.value) and 'outside the force band [1, 35] N' in str(
         refusal.value)
 
 

@@ -49,12 +49,15 @@ from sim_bridge import belt_kernels
 GRAVITY = np.array([0.0, 0.0, -9.81])  # m/s^2, base frame (z up)
 # Bounds a belt of the task stays well inside, which a solve that blew up passes at once
 # (10^12 N was seen before self-contact). Where the belt snaps off a flange's rim or is let
-# go under tension, an edge stretches by a few millimetres for a substep (the push out of
-# the rim moves a node far) and the freed part springs back at 10-25 m/s, as a real belt
-# does (its strain times its elastic wave speed, sqrt(EA / mass per length) ~ 200 m/s).
+# go under tension, an edge stretches by several millimetres for a substep (10 mm the most
+# seen, in a belt pulled to 160 N) and the freed part springs back at 10-40 m/s, as a real
+# belt does (its strain times its elastic wave speed, sqrt(EA / mass per length) ~ 200 m/s).
 # docs/SIM_BRIDGE.md has the largest values of the robustness runs.
-MAX_EDGE_STRETCH = 0.010  # m: an edge at three times its 5 mm rest length
+MAX_EDGE_STRETCH = 0.020  # m: an edge at five times its 5 mm rest length
 MAX_NODE_SPEED = 100.0    # m/s
+# The fastest loop elongation rate the damping term takes: the pull test identifies it at
+# gripper rates up to 64 mm/s, which stretch the loop at up to twice that.
+MAX_DAMPED_RATE = 0.15    # m/s
 # Tension beyond k d is the damping term lambda d d_dot: a third of k d when the loop
 # stretches at 0.1 m/s (identified lambda), 3 times k d only at 0.6 m/s, which no gripper
 # motion of the task reaches: a jittering solve's rate does.
@@ -407,7 +410,11 @@ class Belt:
         raw_rate = (elongation - elongation_before) / dt
         blend = dt / (parameters.rate_filter_time + dt)
         self.elongation_rate += blend * (raw_rate - self.elongation_rate)
-        self.edge_force += parameters.damping * max(elongation, 0.0) * self.elongation_rate
+        # ... and bounded: beyond the rates it is identified at, a rate is a snap's or a
+        # solve's transient (2 m/s in one step where a belt stretched 18 % snapped round a
+        # flange), and lambda d d_dot on it read 1000 N on 138 N of stretch.
+        damped_rate = min(max(self.elongation_rate, -MAX_DAMPED_RATE), MAX_DAMPED_RATE)
+        self.edge_force += parameters.damping * max(elongation, 0.0) * damped_rate
         self._held_position = end_hold
         self._update_gripper_force()
 

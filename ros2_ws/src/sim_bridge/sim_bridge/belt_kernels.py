@@ -19,6 +19,8 @@ AXIAL_COSINE = 0.7     # a normal this close to the pulley axis belongs to a fac
 # ones are the belt's own bend: two edges apart meet only in a fold tighter than the belt
 # is thick, which the node spacing (5 mm, more than the 4 mm cross-section) already resolves.
 SELF_CONTACT_SEPARATION = 3
+SWEEP_STEP = 0.001     # m: a node that moved farther in a substep is swept for solids it
+#                        would have passed through (a 3 mm flange, at 5 mm in a substep)
 
 
 @njit(cache=True, inline='always')
@@ -198,6 +200,59 @@ def solid_distances(point, cylinders, plate, distance, normal, reach=1e9):
 
 
 @njit(cache=True)
+def exit_through_entry(start, point, cylinder, normal):
+    """For a node whose centre `point` lies inside `cylinder` (a row of `cylinders`): the
+    outward normal of the face it came in through, judged from where it was at the
+    substep's start, into normal[3]; returns the distance (negative) of `point` beyond that
+    face. The nearest face can be the far one: a node carried 2-3 mm into a 3 mm flange in
+    one substep was pushed out of the other side, through the flange."""
+    dx, dy = start[0] - cylinder[0], start[1] - cylinder[1]
+    start_radial = math.sqrt(dx * dx + dy * dy) - cylinder[2]
+    start_above = start[2] - cylinder[4]
+    start_below = cylinder[3] - start[2]
+    px, py = point[0] - cylinder[0], point[1] - cylinder[1]
+    rho = math.sqrt(px * px + py * py)
+    if start_radial > max(start_above, start_below):   # came in through the rim
+        if rho > 1e-12:
+            normal[0], normal[1] = px / rho, py / rho
+        else:
+            normal[0], normal[1] = 1.0, 0.0
+        normal[2] = 0.0
+        return rho - cylinder[2]
+    normal[0], normal[1] = 0.0, 0.0
+    if start_above >= start_below:                      # through the top face
+        normal[2] = 1.0
+        return point[2] - cylinder[4]
+    normal[2] = -1.0
+    return cylinder[3] - point[2]
+
+
+@njit(cache=True)
+def _stop_before_passing_through(start, point, cylinders, plate, distance, normal, radius):
+    """Move `point` back along its way from `start` to the last place, SWEEP_STEP apart,
+    before its centre would have entered a solid (the push out then works from the side it
+    came from). Only for a node that moved more than SWEEP_STEP: a belt under 100 N pulled
+    one 18 mm in a substep, from under a flange to the far side of the next one."""
+    travel = math.sqrt((point[0] - start[0]) ** 2 + (point[1] - start[1]) ** 2
+                       + (point[2] - start[2]) ** 2)
+    if travel <= SWEEP_STEP:
+        return
+    samples = int(math.ceil(travel / SWEEP_STEP))
+    sample = np.empty(3)
+    for k in range(1, samples + 1):
+        fraction = k / samples
+        for axis in range(3):
+            sample[axis] = start[axis] + fraction * (point[axis] - start[axis])
+        solid_distances(sample, cylinders, plate, distance, normal, radius)
+        for s in range(cylinders.shape[0]):
+            if distance[s] < 0.0:
+                back = (k - 1) / samples
+                for axis in range(3):
+                    point[axis] = start[axis] + back * (point[axis] - start[axis])
+                return
+
+
+@njit(cache=True)
 def contact_basis(point, radius, cylinders, plate, distance, normal, basis):
     """Orthonormal normals of the (up to two) deepest contacts into basis[2, 3]; returns
     how many there are (0, 1 or 2)."""
@@ -306,8 +361,9 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
     Predict from inertia, gravity and friction; solve every edge constraint at once with
     the contacts in the same solve (a touching node is stuck, i.e. fixed, or free only
     along the surfaces it touches); push strands that overlap apart (with friction), then
-    what still penetrates the board out (edge midpoints against flange faces too); make
-    contacts inelastic; evaluate the force law. Updates positions,
+    what still penetrates the board out (a fast node stopped before it would pass into a
+    solid, a centre that went in out through its entry face, edge midpoints against flange
+    faces too); make contacts inelastic; evaluate the force law. Updates positions,
     velocities, edge_force and stuck in place; `basis` and `contacts` hold each node's
     contact normals (computed at the end for the next substep).
     """
@@ -429,26 +485,38 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
         if i == held or stuck[i]:
             movable[i] = False
             continue
+        _stop_before_passing_through(start[i], positions[i], cylinders, plate, distance,
+                                     normal, radius)
         solid_distances(positions[i], cylinders, plate, distance, normal, radius)
         for s in range(solids):
+            if s < solids - 1 and distance[s] < 0.0:   # the centre went in: back out
+                distance[s] = exit_through_entry(start[i], positions[i], cylinders[s],
+                                                 normal[s])
             depth = radius - distance[s]
             if depth > 0.0:
                 for axis in range(3):
                     positions[i, axis] += depth * normal[s, axis]
-    middle = np.empty(3)
+    # Points along each edge no more than a rest length apart: however far it stretches,
+    # a flange cannot pass between two of them (the midpoint alone let a 3 mm flange slip
+    # through an edge stretched past 9 mm).
+    probe = np.empty(3)
     for e in range(n):
         f = (e + 1) % n
-        for axis in range(3):
-            middle[axis] = 0.5 * (positions[e, axis] + positions[f, axis])
-        solid_distances(middle, cylinders, plate, distance, normal, radius)
-        for s in range(solids):
-            depth = radius - distance[s]
-            if depth > 0.0 and abs(normal[s, 2]) > AXIAL_COSINE:
-                for axis in range(3):
-                    if movable[e]:
-                        positions[e, axis] += depth * normal[s, axis]
-                    if movable[f]:
-                        positions[f, axis] += depth * normal[s, axis]
+        probes = max(1, int(_distance(positions, f, positions, e) / rest_edge))
+        for k in range(1, probes + 1):
+            fraction = k / (probes + 1)
+            for axis in range(3):
+                probe[axis] = positions[e, axis] + fraction * (positions[f, axis]
+                                                               - positions[e, axis])
+            solid_distances(probe, cylinders, plate, distance, normal, radius)
+            for s in range(solids):
+                depth = radius - distance[s]
+                if depth > 0.0 and abs(normal[s, 2]) > AXIAL_COSINE:
+                    for axis in range(3):
+                        if movable[e]:
+                            positions[e, axis] += depth * normal[s, axis]
+                        if movable[f]:
+                            positions[f, axis] += depth * normal[s, axis]
 
     # Velocities; contacts are inelastic (no bounce off what pushed a node out). The contact
     # normals found here are the next substep's.

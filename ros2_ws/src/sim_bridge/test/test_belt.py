@@ -239,3 +239,27 @@ def test_the_evaluator_tells_a_belt_caught_on_itself():
     assert caught['closest_strands_m'] == pytest.approx(parameters.diameter, abs=5e-5)
     seated = strand_contact(seated_belt(parameters).closest_strands(), parameters.diameter)
     assert not seated['caught_on_itself'] and seated['closest_strands_m'] > 0.009
+
+
+def test_a_node_carried_through_a_flange_in_one_substep_stays_on_its_side():
+    solids = BoardSolids(BOARD)
+    cylinders = np.column_stack([solids.centers, solids.radii, solids.lows, solids.highs])
+    plate = np.array([*solids.plate_half_xy, solids.plate_top])
+    distance, normal = np.empty(len(cylinders) + 1), np.empty((len(cylinders) + 1, 3))
+    small = BOARD.pulleys['small']
+    flange = next(row for row in cylinders
+                  if np.allclose(row[:2], small.board_p_center[:2]) and row[2] == pytest.approx(
+                      0.5 * small.flange_diameter) and row[3] > small.groove_height)
+    top, bottom = flange[4], flange[3]
+    x, y = flange[0] + 0.015, flange[1]   # over the flange, 5 mm inside its rim
+    start = np.array([x, y, top + 0.003])
+    # Carried 8 mm down in one substep, through the 3 mm upper flange into the groove.
+    point = np.array([x, y, bottom - 0.002])
+    belt_kernels._stop_before_passing_through(start, point, cylinders, plate, distance,
+                                              normal, 0.002)
+    assert top <= point[2] <= start[2]
+    # A centre already 2.5 mm into the flange from above leaves upwards, though the bottom
+    # face is nearer.
+    inside = np.array([x, y, top - 0.0025])
+    gap = belt_kernels.exit_through_entry(start, inside, flange, normal[0])
+    assert normal[0] == pytest.approx([0.0, 0.0, 1.0]) and gap == pytest.approx(-0.0025)
