@@ -118,6 +118,7 @@ class BoardSolids:
             if primitive.shape == 'box':
                 self.plate_half_xy = 0.5 * np.array(primitive.size[:2])
                 self.plate_top = board_T_primitive[2, 3] + 0.5 * primitive.size[2]
+                self.plate_bottom = self.plate_top - primitive.size[2]
                 continue
             if not np.allclose(board_T_primitive[:3, 2], [0.0, 0.0, 1.0], atol=1e-9):
                 raise ValueError(f'{primitive.name}: pulley parts must be along board z')
@@ -130,6 +131,12 @@ class BoardSolids:
         self.radii = np.array(radii)       # (P,)
         self.lows = np.array(lows)
         self.highs = np.array(highs)
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The solids as `belt_kernels` takes them: cylinder rows (centre x, y, radius,
+        bottom z, top z) and the plate (half size x, y, top z, bottom z)."""
+        return (np.column_stack([self.centers, self.radii, self.lows, self.highs]),
+                np.array([*self.plate_half_xy, self.plate_top, self.plate_bottom]))
 
     def to_board(self, base_p: np.ndarray) -> np.ndarray:
         rotation, origin = self.base_T_board[:3, :3], self.base_T_board[:3, 3]
@@ -170,8 +177,9 @@ class BoardSolids:
                  (axial_sign * np.maximum(d_axial, 0.0))[..., None]], axis=2)
             corner_normal /= np.maximum(corner, 1e-12)[..., None]
             normal = np.where(outside_both[..., None], corner_normal, normal)
-        # The plate: its top face, wherever a point is over it.
-        over_plate = np.all(np.abs(board_p[:, :2]) <= self.plate_half_xy, axis=1)
+        # The plate: its top face, wherever a point is over it and not below the plate.
+        over_plate = (np.all(np.abs(board_p[:, :2]) <= self.plate_half_xy, axis=1)
+                      & (board_p[:, 2] >= self.plate_bottom))
         plate_distance = np.where(over_plate, board_p[:, 2] - self.plate_top, np.inf)
         plate_normal = np.broadcast_to([0.0, 0.0, 1.0], (len(board_p), 1, 3))
         return (np.concatenate([distance, plate_distance[:, None]], axis=1),
@@ -298,9 +306,7 @@ class Belt:
         self._inverse_mass = count / parameters.inertial_mass
         # The belt's weight stays its own; only its inertia is scaled.
         self._gravity = (GRAVITY @ self._rotation) * parameters.mass / parameters.inertial_mass
-        self._cylinders = np.column_stack([solids.centers, solids.radii, solids.lows,
-                                           solids.highs])
-        self._plate = np.array([*solids.plate_half_xy, solids.plate_top])
+        self._cylinders, self._plate = solids.kernel_arrays()
 
     # --- queries -------------------------------------------------------------------------
     @property

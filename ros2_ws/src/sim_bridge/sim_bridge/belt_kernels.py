@@ -3,7 +3,8 @@
 `belt.py` describes the model; these functions are its arithmetic, written as plain loops
 so that numba compiles them (cached on disk after the first run). Solids are vertical
 cylinders (rows of `cylinders`: centre x, centre y, radius, bottom z, top z) and the plate's
-top face (`plate`: half size x, half size y, top z).
+top face (`plate`: half size x, half size y, top z, bottom z), which holds up what is over
+the plate and no lower than its bottom (a belt hanging off its edge is not thrown on top).
 """
 
 from __future__ import annotations
@@ -192,7 +193,7 @@ def solid_distances(point, cylinders, plate, distance, normal, reach=1e9):
             distance[s] = d_axial
             normal[s, 0], normal[s, 1], normal[s, 2] = 0.0, 0.0, sign
     last = cylinders.shape[0]
-    if abs(point[0]) <= plate[0] and abs(point[1]) <= plate[1]:
+    if abs(point[0]) <= plate[0] and abs(point[1]) <= plate[1] and point[2] >= plate[3]:
         distance[last] = point[2] - plate[2]
     else:
         distance[last] = 1e9
@@ -244,7 +245,7 @@ def _stop_before_passing_through(start, point, cylinders, plate, distance, norma
         for axis in range(3):
             sample[axis] = start[axis] + fraction * (point[axis] - start[axis])
         solid_distances(sample, cylinders, plate, distance, normal, radius)
-        for s in range(cylinders.shape[0]):
+        for s in range(cylinders.shape[0] + 1):
             if distance[s] < 0.0:
                 back = (k - 1) / samples
                 for axis in range(3):
@@ -496,9 +497,9 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
             if depth > 0.0:
                 for axis in range(3):
                     positions[i, axis] += depth * normal[s, axis]
-    # Points along each edge no more than a rest length apart: however far it stretches,
-    # a flange cannot pass between two of them (the midpoint alone let a 3 mm flange slip
-    # through an edge stretched past 9 mm).
+    # Points along each edge no more than a rest length apart, against flange faces:
+    # however far it stretches, a flange cannot pass between two of them (the midpoint
+    # alone let a 3 mm flange slip through an edge stretched past 9 mm).
     probe = np.empty(3)
     for e in range(n):
         f = (e + 1) % n
@@ -509,7 +510,9 @@ def substep(positions, velocities, edge_force, stuck, held, held_position, dt,
                 probe[axis] = positions[e, axis] + fraction * (positions[f, axis]
                                                                - positions[e, axis])
             solid_distances(probe, cylinders, plate, distance, normal, radius)
-            for s in range(solids):
+            # Flange faces only: the 12 mm plate cannot pass between nodes, and an edge
+            # hanging over its rim would be thrown up on top by the push of its top face.
+            for s in range(solids - 1):
                 depth = radius - distance[s]
                 if depth > 0.0 and abs(normal[s, 2]) > AXIAL_COSINE:
                     for axis in range(3):

@@ -51,8 +51,7 @@ def test_board_solids_agree_with_pybullet_and_the_compiled_kernel():
         probe = client.createMultiBody(0.0, client.createCollisionShape(
             pybullet.GEOM_SPHERE, radius=1e-4), -1, [0.0, 0.0, 5.0])
         rng = np.random.default_rng(2)
-        cylinders = np.column_stack([solids.centers, solids.radii, solids.lows, solids.highs])
-        plate = np.array([*solids.plate_half_xy, solids.plate_top])
+        cylinders, plate = solids.kernel_arrays()
         distance, normal = np.empty(len(cylinders) + 1), np.empty((len(cylinders) + 1, 3))
         checked = 0
         for _ in range(200):
@@ -243,8 +242,7 @@ def test_the_evaluator_tells_a_belt_caught_on_itself():
 
 def test_a_node_carried_through_a_flange_in_one_substep_stays_on_its_side():
     solids = BoardSolids(BOARD)
-    cylinders = np.column_stack([solids.centers, solids.radii, solids.lows, solids.highs])
-    plate = np.array([*solids.plate_half_xy, solids.plate_top])
+    cylinders, plate = solids.kernel_arrays()
     distance, normal = np.empty(len(cylinders) + 1), np.empty((len(cylinders) + 1, 3))
     small = BOARD.pulleys['small']
     flange = next(row for row in cylinders
@@ -263,3 +261,10 @@ def test_a_node_carried_through_a_flange_in_one_substep_stays_on_its_side():
     inside = np.array([x, y, top - 0.0025])
     gap = belt_kernels.exit_through_entry(start, inside, flange, normal[0])
     assert normal[0] == pytest.approx([0.0, 0.0, 1.0]) and gap == pytest.approx(-0.0025)
+    # Under the plate (a belt hanging off its edge) the plate's top holds nothing up.
+    below = np.array([0.1, 0.0, solids.plate_bottom - 0.001])
+    belt_kernels.solid_distances(below, cylinders, plate, distance, normal)
+    assert distance[-1] == 1e9 and np.isinf(solids.distances(below[None])[0][0, -1])
+    on_top = np.array([0.1, 0.0, solids.plate_top + 0.001])
+    belt_kernels.solid_distances(on_top, cylinders, plate, distance, normal)
+    assert distance[-1] == pytest.approx(0.001)
