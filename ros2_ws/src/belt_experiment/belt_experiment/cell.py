@@ -42,6 +42,7 @@ RESET_SETTLE = 0.6  # s of sim time after a reset: the controller's 0.5 s wrench
 # latency in publishing it (sim time runs while it does).
 START_DELAY = 2.0
 POLICY_ANSWER_TIMEOUT = 20.0  # s of wall time for a path (it takes tens of ms)
+POLICY_SERVER_START_TIMEOUT = 120.0  # s of wall time for a (re)started policy_server
 MAX_ATTEMPTS = 3  # an episode whose bag is incomplete is recorded again, at most so often
 REFUSED = 'refused: the policy gave no path (see logs/policy_server.log)'
 
@@ -92,6 +93,9 @@ class Cell:
         """Have policy_server serve `checkpoint` (restarted with it when it serves another)."""
         if checkpoint is not None and checkpoint != self.serving:
             self.graph.restart('policy_server', policy_path=checkpoint)
+            # torch's import alone took over 20 s with two cells starting at once.
+            self.client.wait_service(GetPlan, '/policy_server/generate_path',
+                                     POLICY_SERVER_START_TIMEOUT)
             self.serving = checkpoint
 
     def reset_nominal(self) -> None:

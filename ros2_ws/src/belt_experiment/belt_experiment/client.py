@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from belt_common.messages import time_to_nanoseconds
-from belt_common.qos import LATCHED_QOS, STATE_SUBSCRIBER_QOS
+from belt_common.qos import LATCHED_QOS, NEWEST_DELIVERED_QOS, STATE_SUBSCRIBER_QOS
 from belt_common.service_calls import ServiceCallError, call_service, get_parameters, set_parameters
 
 REFERENCE_TOPIC = '/experiment/reference'
@@ -43,7 +43,10 @@ class ExperimentClient(Node):
         self.sim_time: float | None = None
         self.reference_publisher = self.create_publisher(PathMessage, REFERENCE_TOPIC,
                                                          LATCHED_QOS)
-        self.create_subscription(Clock, '/clock', self._on_clock, STATE_SUBSCRIBER_QOS)
+        # Delivered, not best effort: the sim stops publishing at `schedule.hold_at`, so the
+        # last /clock is the one that says the episode got there; lost under load, the
+        # client waited 180 s for a time the sim had reached (a default run's episode).
+        self.create_subscription(Clock, '/clock', self._on_clock, NEWEST_DELIVERED_QOS)
         # The controller publishes its correction only while it follows a reference.
         self.corrections = 0
         self.create_subscription(Vector3Stamped, CORRECTION_TOPIC, self._on_correction,
@@ -88,6 +91,14 @@ class ExperimentClient(Node):
         return call_service(self, service_type, name, request,
                             self.service_timeout if timeout is None else timeout,
                             self.spin_until, self._service_clients, attempts)
+
+    def wait_service(self, service_type, name: str, timeout: float) -> None:
+        """Until service `name` is up (a node just started: its first call then only waits
+        for the answer)."""
+        if name not in self._service_clients:
+            self._service_clients[name] = self.create_client(service_type, name)
+        self.spin_until(self._service_clients[name].service_is_ready, timeout,
+                        f'service {name} to come up')
 
     def trigger(self, name: str, timeout: float | None = None, require: bool = True) -> str:
         """Call a std_srvs/Trigger; its message (GraphError if it answers failure and
