@@ -13,6 +13,7 @@ answer goes out or `ANSWER_PATIENCE` has passed, so one answer costs one computa
 
 from __future__ import annotations
 
+import threading
 import time
 import warnings
 from typing import Callable
@@ -23,6 +24,8 @@ from rclpy.service import Service
 # How long a server keeps trying to deliver one answer; each try waits 100 ms for the match.
 ANSWER_PATIENCE = 5.0  # s
 UNDELIVERED = 'failed to send response'
+# catch_warnings swaps process-wide state: sends of a multi-threaded node take turns.
+_SENDING = threading.Lock()
 
 
 def send_until_delivered(send: Callable[[], None], patience: float = ANSWER_PATIENCE) -> int:
@@ -33,7 +36,7 @@ def send_until_delivered(send: Callable[[], None], patience: float = ANSWER_PATI
     while True:
         tries += 1
         # rclpy reports the drop as a warning, not an error: record what the send warns.
-        with warnings.catch_warnings(record=True) as reported:
+        with _SENDING, warnings.catch_warnings(record=True) as reported:
             warnings.simplefilter('always')
             send()
         undelivered = False
