@@ -49,24 +49,33 @@ def _closest_on_segments(p0, p1, q0, q1):
     return s, t
 
 
+@njit(cache=True, inline='always')
+def _strand_gap(positions, e, g, gap):
+    """Closest points of edges e and g: their parameters (s, t) along each edge and their
+    distance; gap[3] gets the vector from edge g's point to edge e's."""
+    n = positions.shape[0]
+    e1, g1 = (e + 1) % n, (g + 1) % n
+    s, t = _closest_on_segments(positions[e], positions[e1], positions[g], positions[g1])
+    length = 0.0
+    for axis in range(3):
+        gap[axis] = ((1.0 - s) * positions[e, axis] + s * positions[e1, axis]
+                     - (1.0 - t) * positions[g, axis] - t * positions[g1, axis])
+        length += gap[axis] ** 2
+    return s, t, math.sqrt(length)
+
+
 @njit(cache=True)
 def closest_strands(positions):
     """The smallest distance between the centre lines of two edges that may touch (at least
     SELF_CONTACT_SEPARATION apart round the ring), and the pair's first edges."""
     n = positions.shape[0]
     closest, first, second = 1e9, -1, -1
+    gap = np.empty(3)
     for e in range(n):
         for g in range(e + SELF_CONTACT_SEPARATION, n):
             if g - e > n - SELF_CONTACT_SEPARATION:
                 break
-            a1, b1 = (e + 1) % n, (g + 1) % n
-            s, t = _closest_on_segments(positions[e], positions[a1], positions[g],
-                                        positions[b1])
-            distance = 0.0
-            for axis in range(3):
-                distance += ((1.0 - s) * positions[e, axis] + s * positions[a1, axis]
-                             - (1.0 - t) * positions[g, axis] - t * positions[b1, axis]) ** 2
-            distance = math.sqrt(distance)
+            distance = _strand_gap(positions, e, g, gap)[2]
             if distance < closest:
                 closest, first, second = distance, e, g
     return closest, first, second
@@ -77,8 +86,7 @@ def separate_strands(positions, start, weights, diameter, friction, pushes):
     """Push apart every pair of edges closer than the belt's diameter (self-contact), one
     Gauss-Seidel pass; friction takes back the contact points' relative sliding since
     `start`, up to `friction` times the push. `weights[i]` is node i's inverse mass (0:
-    fixed); `pushes[i]` gets the sum of node i's normal pushes. Returns the number of
-    touching pairs."""
+    fixed); `pushes[i]` gets the sum of node i's normal pushes."""
     n = positions.shape[0]
     middles = np.empty((n, 3))
     reach = np.empty(n)
@@ -87,7 +95,6 @@ def separate_strands(positions, start, weights, diameter, friction, pushes):
         for axis in range(3):
             middles[e, axis] = 0.5 * (positions[e, axis] + positions[f, axis])
         reach[e] = 0.5 * _distance(positions, f, positions, e)
-    touching = 0
     normal = np.empty(3)
     sliding = np.empty(3)
     for e in range(n):
@@ -99,18 +106,10 @@ def separate_strands(positions, start, weights, diameter, friction, pushes):
                     + (middles[e, 2] - middles[g, 2]) ** 2) > near * near:
                 continue
             a0, a1, b0, b1 = e, (e + 1) % n, g, (g + 1) % n
-            s, t = _closest_on_segments(positions[a0], positions[a1], positions[b0],
-                                        positions[b1])
-            length = 0.0
-            for axis in range(3):
-                normal[axis] = ((1.0 - s) * positions[a0, axis] + s * positions[a1, axis]
-                                - (1.0 - t) * positions[b0, axis] - t * positions[b1, axis])
-                length += normal[axis] ** 2
-            length = math.sqrt(length)
+            s, t, length = _strand_gap(positions, e, g, normal)
             depth = diameter - length
             if depth <= 0.0:
                 continue
-            touching += 1
             if length < 1e-9:
                 continue    # exactly through each other: no direction to push in
             for axis in range(3):
@@ -145,7 +144,6 @@ def separate_strands(positions, start, weights, diameter, friction, pushes):
                 pushes[a1, axis] += wa1 * push
                 pushes[b0, axis] -= wb0 * push
                 pushes[b1, axis] -= wb1 * push
-    return touching
 
 
 @njit(cache=True, inline='always')
