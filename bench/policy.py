@@ -115,7 +115,7 @@ def main() -> int:
                                                         for f in fits),
         'train_s': train_s,
         'epochs': report.epochs,
-        'best_epoch': report.best_epoch,
+        'kept_epoch': report.kept_epoch,
         'val_rmse_mm': val_rmse,
         'val_frechet_mm': float(np.mean([row['frechet_mm'] for row in validation])),
         'baseline_nearest_demo_rmse_mm': baseline_rmse,

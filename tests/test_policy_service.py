@@ -132,7 +132,7 @@ def test_policy_server_generates_paths_and_refuses_bad_requests(ros_node, tmp_pa
         status = next(s for s in received['diagnostics'].status if s.name == 'policy_server')
         values = {v.key: v.value for v in status.values}
         assert values['policy_loaded'] == 'True'
-        assert json.loads(values['best_validation_rmse_mm']) < 3.0
+        assert json.loads(values['validation_rmse_mm']) < 3.0
         assert server.running()
     finally:
         assert server.stop() == 0

@@ -38,7 +38,9 @@ from bc_policy.policy_config import ModelSettings, PolicyConfig, policy_config_f
 from belt_description.config import ConfigError
 
 CHECKPOINT_FORMAT = 'bc_policy.policy'
-CHECKPOINT_VERSION = '2'  # 2: the state may hold the progress (model.state)
+CHECKPOINT_VERSION = '3'  # 2: the state may hold the progress (model.state); 3: training.keep
+# Versions read. A version 2 checkpoint was trained keeping its best validation network.
+READ_VERSIONS = ('2', CHECKPOINT_VERSION)
 POSITION = slice(0, 3)  # the state's position part; a fourth entry is the progress
 OUTPUT_SIZE = 9  # displacement (3) + 6D orientation (6)
 # Standard deviations below these are treated as these (a constant output, e.g. a fixed
@@ -188,12 +190,14 @@ class Policy:
         if metadata.get('format') != CHECKPOINT_FORMAT:
             raise CheckpointError(f'{path}: format is {metadata.get("format")!r}, expected '
                                   f'{CHECKPOINT_FORMAT!r}')
-        if metadata.get('version') != CHECKPOINT_VERSION:
+        if metadata.get('version') not in READ_VERSIONS:
             raise CheckpointError(f'{path}: checkpoint version {metadata.get("version")!r}, '
-                                  f'this bc_policy reads version {CHECKPOINT_VERSION}')
+                                  f'this bc_policy reads versions {", ".join(READ_VERSIONS)}')
         try:
-            config = policy_config_from_dict(json.loads(metadata['config']),
-                                             f'{path} (stored configuration)')
+            stored = json.loads(metadata['config'])
+            if metadata['version'] == '2' and isinstance(stored.get('training'), dict):
+                stored['training'].setdefault('keep', 'best_validation')
+            config = policy_config_from_dict(stored, f'{path} (stored configuration)')
             summary = json.loads(metadata.get('summary', '{}'))
         except (KeyError, json.JSONDecodeError) as error:
             raise CheckpointError(f'{path}: metadata holds no readable configuration: '

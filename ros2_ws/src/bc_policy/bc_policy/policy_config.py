@@ -34,6 +34,9 @@ class VirtualSettings:
 # target pulley. `position_and_progress`: that and the progress, the steps taken along the
 # path so far times the step length: the path's phase (docs/BC_POLICY.md, "State").
 STATES = ('position', 'position_and_progress')
+# Which network training keeps: the one at the end of the learning-rate schedule, or the one
+# with the lowest validation rollout RMSE (early stopping).
+KEEP = ('final', 'best_validation')
 
 
 @dataclass(frozen=True)
@@ -56,7 +59,8 @@ class TrainingSettings:
     state_noise: float
     progress_noise: float
     evaluate_every: int
-    patience: int
+    keep: str      # one of KEEP: which network training returns (training.py)
+    patience: int  # of `keep: best_validation`
     threads: int
 
 
@@ -144,6 +148,7 @@ def read_policy_config(reader: ConfigReader) -> PolicyConfig:
         state_noise=section.number('state_noise', minimum=0.0, maximum=0.05),
         progress_noise=section.number('progress_noise', minimum=0.0, maximum=0.5),
         evaluate_every=section.integer('evaluate_every', minimum=1, maximum=10_000),
+        keep=section.string('keep', choices=KEEP),
         patience=section.integer('patience', minimum=1, maximum=10_000),
         threads=section.integer('threads', minimum=1, maximum=64))
     section.finish()

@@ -44,8 +44,8 @@ class TrainingOutcome:
     trained_on: list[str]             # their names (the training part)
     validated_on: list[str]           # the held-out part's
     virtual: int                      # virtual demonstrations made
-    best_validation_rmse_mm: float
-    best_epoch: int
+    validation_rmse_mm: float
+    kept_epoch: int
     epochs: int
     train_seconds: float
     validation: list[dict]            # per held-out human demonstration: name, metrics (mm)
@@ -83,7 +83,7 @@ def train_policy(datasets: list[Path], offline: list[ToolPath], output: Path,
         checkpoint=output, human=len(human), virtual=len(data.virtual),
         trained_on=[d.name for d in data.train[:len(data.train) - len(data.virtual)]],
         validated_on=[d.name for d in data.validation],
-        best_validation_rmse_mm=report.best_validation_rmse_mm, best_epoch=report.best_epoch,
+        validation_rmse_mm=report.validation_rmse_mm, kept_epoch=report.kept_epoch,
         epochs=report.epochs, train_seconds=report.train_seconds, validation=validation,
         report={'summary': policy.summary, 'history': report.history,
                 'validation': validation})
@@ -112,8 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ValueError, OSError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
-    print(f'best validation RMSE {outcome.best_validation_rmse_mm:.2f} mm at epoch '
-          f'{outcome.best_epoch} of {outcome.epochs} ({outcome.train_seconds:.1f} s); '
+    print(f'validation RMSE {outcome.validation_rmse_mm:.2f} mm, network kept at epoch '
+          f'{outcome.kept_epoch} of {outcome.epochs} ({outcome.train_seconds:.1f} s); '
           f'checkpoint {args.output}')
     for row in outcome.validation:
         print(f'  {row["name"]}: RMSE {row["rmse_mm"]:.2f} mm, Frechet '

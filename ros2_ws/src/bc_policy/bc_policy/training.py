@@ -13,10 +13,18 @@ cosine learning-rate decay. Each batch's states get Gaussian noise (`state_noise
 position, `progress_noise` on the progress) while their targets stay the demonstration's
 next pose, so the policy learns to steer back onto
 the demonstrated paths from states near them (rollouts otherwise drift off the data).
-Every `evaluate_every` epochs the policy is rolled out from the start of each validation
-demonstration and compared with it (RMSE after arc-length resampling, mm); the network
-with the lowest mean is kept, and training stops after `patience` evaluations without
-improvement. Validation demonstrations are whole demonstrations never trained on.
+Every `evaluate_every` epochs (and after the last) the policy is rolled out from the start
+of each validation demonstration and compared with it (RMSE after arc-length resampling,
+mm). Which network is kept is `keep`: `final`, the one at the end of the learning-rate
+schedule; `best_validation`, the one with the lowest mean, training stopping after
+`patience` evaluations without improvement. Validation demonstrations are whole
+demonstrations never trained on.
+
+Why `final` is the default: with two validation demonstrations the lowest RMSE is a noisy
+pick among networks still trained at a high learning rate. On the default run's data the
+(d) policy kept that way seated the belt on 12 of 20 tuning truths with one training seed
+and 17-19 with three others; kept at the end of the schedule, 19 of 20 with each of four
+seeds (docs/BC_POLICY.md, "Which network is kept").
 """
 
 from __future__ import annotations
@@ -116,14 +124,14 @@ def split_by_demonstration(count: int, fraction: float, seed: int) -> tuple[list
 @dataclass
 class TrainingReport:
     epochs: int = 0
-    best_epoch: int = 0
-    best_validation_rmse_mm: float = float('inf')
+    kept_epoch: int = 0
+    validation_rmse_mm: float = float('inf')  # of the kept network
     train_seconds: float = 0.0
     history: list[dict] = field(default_factory=list)  # per evaluation
 
     def summary(self) -> dict:
-        return {'epochs': self.epochs, 'best_epoch': self.best_epoch,
-                'best_validation_rmse_mm': self.best_validation_rmse_mm,
+        return {'epochs': self.epochs, 'kept_epoch': self.kept_epoch,
+                'validation_rmse_mm': self.validation_rmse_mm,
                 'train_seconds': round(self.train_seconds, 3)}
 
 
@@ -221,10 +229,11 @@ def train(train_demonstrations: list[Demonstration],
         validation = validation_rmse(policy, validation_demonstrations, base_p_pulley)
         report.history.append({'epoch': epoch, 'train_loss': total / batches,
                                'validation_rmse_mm': validation})
-        bar.set_postfix(loss=f'{total / batches:.2e}', val_rmse_mm=f'{validation:.2f}',
-                        best=f'{min(validation, report.best_validation_rmse_mm):.2f}')
-        if validation < report.best_validation_rmse_mm:
-            report.best_validation_rmse_mm, report.best_epoch = validation, epoch
+        bar.set_postfix(loss=f'{total / batches:.2e}', val_rmse_mm=f'{validation:.2f}')
+        if settings.keep == 'final':  # the last evaluation is after the last epoch
+            report.validation_rmse_mm, report.kept_epoch = validation, epoch
+        elif validation < report.validation_rmse_mm:
+            report.validation_rmse_mm, report.kept_epoch = validation, epoch
             best_state = copy.deepcopy(network.state_dict())
             evaluations_without_improvement = 0
         else:
@@ -232,7 +241,8 @@ def train(train_demonstrations: list[Demonstration],
             if evaluations_without_improvement >= settings.patience:
                 break
     bar.close()
-    network.load_state_dict(best_state)
+    if settings.keep == 'best_validation':
+        network.load_state_dict(best_state)
     network.eval()
     report.train_seconds = time.perf_counter() - started
     summary = {**report.summary(), 'train_demonstrations': len(train_demonstrations),

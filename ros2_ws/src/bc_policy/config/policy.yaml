@@ -24,8 +24,10 @@ training:
   state_noise: 0.0005       # std of the noise added to training states; labels still point at the demo
   progress_noise: 0.0005    # m, std of the noise added to the progress of training states (a
                             # quarter step: the phase of a rollout is exact, a step apart)
-  evaluate_every: 5         # epochs between validation rollouts
-  patience: 10              # validation rollouts without improvement before stopping
+  evaluate_every: 5         # epochs between validation rollouts (and one after the last epoch)
+  keep: final               # the network at the end of the schedule; `best_validation`: the one
+                            # with the lowest validation rollout RMSE (docs/BC_POLICY.md)
+  patience: 10              # of best_validation: rollouts without improvement before stopping
   threads: 1                # torch CPU threads (the machines are shared)
 rollout:
   max_steps: 400            # step bound: a rollout that has not stopped by then is refused

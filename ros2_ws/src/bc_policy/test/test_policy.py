@@ -60,8 +60,8 @@ def test_policy_reproduces_held_out_demonstrations_within_2_mm(setting, trained)
         assert row['frechet_mm'] < 4.0, row
         assert row['end_error_mm'] < 2.0, row
         assert row['end_orientation_error_deg'] < 0.5, row
-    assert report.best_validation_rmse_mm < 2.0
-    assert report.best_epoch <= report.epochs <= setting['config'].training.max_epochs
+    assert report.validation_rmse_mm < 2.0
+    assert report.kept_epoch <= report.epochs <= setting['config'].training.max_epochs
     assert report.train_seconds < 60.0
 
 
@@ -136,11 +136,19 @@ def test_missing_truncated_and_mismatched_checkpoints_are_refused(trained, tmp_p
     with pytest.raises(CheckpointError, match="format is 'lerobot'"):
         Policy.load(other_format)
     older = rewrite(good, tmp_path / 'older.safetensors', {'version': '1'})
-    with pytest.raises(CheckpointError, match="version '1', this bc_policy reads version 2"):
+    with pytest.raises(CheckpointError, match="version '1', this bc_policy reads versions "
+                                              "2, 3"):
         Policy.load(older)
-    newer = rewrite(good, tmp_path / 'newer.safetensors', {'version': '3'})
-    with pytest.raises(CheckpointError, match="version '3'"):
+    newer = rewrite(good, tmp_path / 'newer.safetensors', {'version': '4'})
+    with pytest.raises(CheckpointError, match="version '4'"):
         Policy.load(newer)
+    # Version 2 stored no training.keep: such a policy was kept by its validation RMSE.
+    version_2 = policy.config.to_dict()
+    del version_2['training']['keep']
+    previous = Policy.load(rewrite(good, tmp_path / 'version_2.safetensors',
+                                   {'version': '2', 'config': json.dumps(version_2)}))
+    assert previous.config.training.keep == 'best_validation'
+    assert previous.config.model == policy.config.model
     config['model']['hidden_layers'] = [64, 64, 64]
     config['rollout']['max_steps'] = -1
     invalid = rewrite(good, tmp_path / 'invalid.safetensors', {'config': json.dumps(config)})
@@ -225,6 +233,29 @@ def test_training_is_seeded(setting):
     for (name, a), b in zip(first.network.state_dict().items(),
                             second.network.state_dict().values()):
         assert torch.equal(a, b), name
+
+
+def test_training_keeps_the_final_or_the_best_validation_network(setting):
+    demonstrations = synthetic.demonstrations(setting['task'], 4, seed=9)
+    config = setting['config'].replace('training', max_epochs=12, evaluate_every=2,
+                                       patience=100)
+    config = config.replace('model', hidden_layers=(16,))
+    final, final_report = train(demonstrations[:3], demonstrations[3:], setting['pulley'],
+                                config.replace('training', keep='final'), False)
+    best, best_report = train(demonstrations[:3], demonstrations[3:], setting['pulley'],
+                              config.replace('training', keep='best_validation'), False)
+    # Both trained the same 12 epochs and evaluated after every second one.
+    assert final_report.history == best_report.history
+    rmse = [row['validation_rmse_mm'] for row in final_report.history]
+    assert [row['epoch'] for row in final_report.history] == list(range(2, 13, 2))
+    assert (final_report.kept_epoch, final_report.validation_rmse_mm) == (12, rmse[-1])
+    assert best_report.kept_epoch == 2 * (int(np.argmin(rmse)) + 1)
+    assert best_report.validation_rmse_mm == min(rmse)
+    # The kept networks roll out to the RMSE their reports give.
+    from bc_policy.training import validation_rmse
+    for policy, report in ((final, final_report), (best, best_report)):
+        assert validation_rmse(policy, demonstrations[3:], setting['pulley']) == \
+            pytest.approx(report.validation_rmse_mm, rel=1e-6)
 
 
 def test_samples_teach_one_step_ahead_and_stopping(setting):

@@ -236,15 +236,15 @@ class Experiment:
             outcome = train_policy([dataset], others if virtual else [],
                                    directory / f'{name}.safetensors', config)
             (directory / f'{name}_train.json').write_text(json.dumps(outcome.report, indent=2))
-            log(f'train: {name}: best validation RMSE {outcome.best_validation_rmse_mm:.2f} mm '
-                f'at epoch {outcome.best_epoch} of {outcome.epochs} '
+            log(f'train: {name}: validation RMSE {outcome.validation_rmse_mm:.2f} mm, '
+                f'network kept at epoch {outcome.kept_epoch} of {outcome.epochs} '
                 f'({outcome.train_seconds:.1f} s)')
             artefacts['policies'][name] = {
                 'checkpoint': str(outcome.checkpoint), 'state': spec.state,
                 'human_demonstrations': len(chosen), 'virtual_demonstrations': outcome.virtual,
                 'trained_on': [episode_of[n] for n in outcome.trained_on],
                 'validated_on': [episode_of[n] for n in outcome.validated_on],
-                'best_validation_rmse_mm': outcome.best_validation_rmse_mm}
+                'validation_rmse_mm': outcome.validation_rmse_mm}
         return artefacts
 
     def held_out_ids(self) -> dict[str, list[str]]:

@@ -180,7 +180,7 @@ def _html(summary: dict, run_dir: Path) -> str:
                        for key, values in summary['corrections'].items()]
     policy_rows = [[html.escape(name), html.escape(policy['state']),
                     str(policy['human_demonstrations']), str(policy['virtual_demonstrations']),
-                    _number(policy['best_validation_rmse_mm']),
+                    _number(policy['validation_rmse_mm']),
                     html.escape(', '.join(policy['trained_on']))]
                    for name, policy in summary['policies'].items()]
     model = summary['hunt_crossley']
@@ -222,7 +222,7 @@ is seated on both pulleys, released, and its tension stayed below the limit thro
 N.</p>
 <h2>Policies</h2>
 {_table(['policy', 'state', 'human demonstrations', 'virtual demonstrations',
-         'best validation RMSE (mm)', 'trained on'], policy_rows)}
+         'validation RMSE of the kept network (mm)', 'trained on'], policy_rows)}
 <p class="note">The policies learn from {'every demonstration' if
 summary['training_demonstrations'] == 'all' else 'the demonstrations that succeeded'}:
 {html.escape(summary['training_note'])}.</p>
