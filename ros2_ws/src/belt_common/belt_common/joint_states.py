@@ -20,16 +20,25 @@ class JointStateMonitor:
     """The newest finite /joint_states of a node, in the robot's joint order, and its age.
 
     For nodes that need "the robot's current configuration" now and then (the planner's and
-    the policy's requests without a start); the 500 Hz controller reads its own.
+    the policy's requests without a start); the 500 Hz controller reads its own. The node
+    subscribes at the first `current()`, not before: in rclpy a 500 Hz subscription kept
+    an idle node at a quarter of a core, and a node that is always given its start (as in
+    the experiment) never needs it.
     """
 
     def __init__(self, node: Node, joint_names: tuple[str, ...], callback_group=None) -> None:
-        from sensor_msgs.msg import JointState
         self.joint_names = tuple(joint_names)
         self.q: np.ndarray | None = None
         self.received = -math.inf   # monotonic time of the newest sample
-        node.create_subscription(JointState, '/joint_states', self._on_message,
-                                 STATE_SUBSCRIBER_QOS, callback_group=callback_group)
+        self._node, self._callback_group = node, callback_group
+        self._subscribed = False
+
+    def _subscribe(self) -> None:
+        from sensor_msgs.msg import JointState
+        self._node.create_subscription(JointState, '/joint_states', self._on_message,
+                                       STATE_SUBSCRIBER_QOS,
+                                       callback_group=self._callback_group)
+        self._subscribed = True
 
     def _on_message(self, message) -> None:
         try:
@@ -43,9 +52,12 @@ class JointStateMonitor:
     def current(self, max_age: float = 1.0, wait: float = 0.0) -> np.ndarray:
         """The current configuration; LookupError saying why there is none.
 
-        `wait` s are granted for a first sample (right after start-up; the subscription must
-        then run in its own callback group of a multi-threaded executor).
+        `wait` s are granted for a first sample (at the first call, which subscribes, or
+        right after start-up; the subscription must then run in its own callback group of a
+        multi-threaded executor).
         """
+        if not self._subscribed:
+            self._subscribe()
         deadline = time.monotonic() + wait
         while self.q is None and time.monotonic() < deadline and context_ok():
             time.sleep(0.01)  # (not past a shutdown: the node is stopping)

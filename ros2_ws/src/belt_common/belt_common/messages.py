@@ -72,6 +72,14 @@ def time_to_nanoseconds(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def pose_times(path: Path) -> np.ndarray:
+    """The times (s) of a path's poses from its first. Subtracted in exact integer ns
+    first: in float seconds a wall-clock stamp (1.8e9 s) keeps only about 0.24 us, and the
+    same path stamped at another time came out with other times."""
+    stamps = np.array([time_to_nanoseconds(p.header.stamp) for p in path.poses], dtype=np.int64)
+    return (stamps - stamps[0]) * 1e-9 if len(stamps) else np.zeros(0)
+
+
 def path_message(base_T_poses: np.ndarray, times: np.ndarray, frame_id: str,
                  start_ns: int) -> Path:
     """A time-parametrised gripper path: pose i is stamped start + times[i]."""

@@ -56,7 +56,8 @@ def target_pulley_position(goal: PoseStamped, frame: str, board_normal: np.ndarr
 def start_configuration(start: PoseStamped, joint_states: JointStateMonitor,
                         kinematics: Kinematics) -> np.ndarray:
     """The joint configuration to start from: the robot's current one for an empty start
-    frame, else the IK solution of the start pose (seeded from the current one)."""
+    frame, else the IK solution of the start pose (seeded from the current one once a request
+    without a start has subscribed the node to /joint_states, else from home)."""
     robot = kinematics.config
     if not start.header.frame_id:
         try:

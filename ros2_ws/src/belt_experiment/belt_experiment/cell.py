@@ -1,19 +1,20 @@
 """A cell: one copy of the simulated cell's node graph with the client that drives it, and
 the episodes it runs.
 
-The graph is belt_bringup's (`sim`, `hybrid_controller`, `operator`, `recorder`, `planner`,
-`policy_server`), started with the identified belt model as a parameter file of the
-planner; logs go to `<log_dir>/<node>.log`. An episode, all through the graph:
-`/hybrid_controller/stop`; the operator's `enabled`; the sim's `seed`; the recorder's
-`output_dir` and `episode.*` metadata; `/sim/reset` (the arm back at the start, the belt
-looped on the large pulley and held); 0.6 s of sim time for the controller's wrench tare;
-`/recorder/start`; the reference (an offline path, or the policy server's path for the
-nominal target pulley) published latched on `/experiment/reference`, stamped to start
-START_DELAY after the reset; the sim's release scheduled at its end plus
-`settle_before_release`, and its hold `settle_after_release` later (all on sim time, so an
-episode is the same whatever the client's latency); `/sim/evaluate` at the hold;
-`episode.outcome`; `/recorder/stop`. The episode's record (a dict, saved as JSON by the
-caller) holds its spec, outcome, metrics, truth, bag and the correction's size.
+The graph is belt_bringup's (`sim`, `hybrid_controller`, `operator`, `recorder`,
+`policy_server`, and `planner` in the cell that plans the offline paths, with the
+identified belt model as its parameter file); logs go to `<log_dir>/<node>.log`. An
+episode, all through the graph: `/hybrid_controller/stop`; the operator's `enabled`; the
+sim's `seed`; the recorder's `output_dir` and `episode.*` metadata; `/sim/reset` (the arm
+back at the start, the belt looped on the large pulley and held); 0.6 s of sim time for
+the controller's wrench tare; `/recorder/start`; the reference (an offline path, or the
+policy server's path for the nominal target pulley) published latched on
+`/experiment/reference`, stamped to start START_DELAY after the reset; the sim's release
+scheduled at its end plus `settle_before_release`, and its hold `settle_after_release`
+later (all on sim time, so an episode is the same whatever the client's latency);
+`/sim/evaluate` at the hold; `episode.outcome`; `/recorder/stop`. The episode's record (a
+dict, saved as JSON by the caller) holds its spec, outcome, metrics, truth, bag and the
+correction's size.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from nav_msgs.srv import GetPlan
 
 from bc_policy.demonstrations import read_offline_paths
 from belt_bringup.cell import cell_nodes
-from belt_common.messages import matrix_to_pose, path_message, pose_to_matrix, time_to_nanoseconds
+from belt_common.messages import matrix_to_pose, path_message, pose_times, pose_to_matrix
 from belt_common.process_graph import Graph
 from belt_experiment.client import ExperimentClient
 from belt_experiment.config import EpisodeTiming
@@ -71,15 +72,18 @@ class Cell:
         self.serving: str | None = None  # the policy checkpoint policy_server was started with
         self._offline_paths: dict[Path, list] = {}
 
-    def start(self) -> None:
+    def start(self, planner: bool = False) -> None:
+        """Start the graph; the planner only when asked for (the offline paths' cell): an
+        episode never calls it, and idle it still took a third of a core, hearing every
+        /clock and /joint_states at 500 Hz."""
         for name in ('sim', 'hybrid_controller', 'operator', 'recorder'):
             self.graph.start(name)
-        self.graph.start('planner', **self.planner_overrides)
+        if planner:
+            self.graph.start('planner', **self.planner_overrides)
         rclpy.init()
         self.client = ExperimentClient(self.graph.check, self.timing.service_timeout)
         self.client.sim_now(timeout=self.timing.service_timeout)
-        self.client.spin_until(lambda: self.client.tool_poses > 0, self.timing.service_timeout,
-                               'hybrid_controller publishing its tool pose')
+        self.client.wait_tool_pose(self.timing.service_timeout)
 
     def stop(self) -> dict[str, int]:
         """Stop the client and the graph; the nodes' exit codes."""
@@ -126,9 +130,8 @@ class Cell:
                                 timeout=POLICY_ANSWER_TIMEOUT, attempts=3).plan
         if not plan.poses:
             return None, REFUSED
-        times = np.array([time_to_nanoseconds(p.header.stamp) for p in plan.poses]) * 1e-9
         return path_message(np.array([pose_to_matrix(p.pose) for p in plan.poses]),
-                            times - times[0], base_frame, 0), None
+                            pose_times(plan), base_frame, 0), None
 
     def episode(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley, base_T_start,
                 base_frame: str) -> dict:
@@ -205,6 +208,5 @@ def restamped(path: PathMessage, start_s: float) -> PathMessage:
     """The path with its header stamped `start_s` (when to start following it) and its poses
     at start_s + their time."""
     start_ns = int(round(start_s * 1e9))
-    times = np.array([time_to_nanoseconds(p.header.stamp) for p in path.poses]) * 1e-9
     return path_message(np.array([pose_to_matrix(p.pose) for p in path.poses]),
-                        times - times[0], path.header.frame_id, start_ns)
+                        pose_times(path), path.header.frame_id, start_ns)

@@ -13,7 +13,6 @@ import json
 import time
 from typing import Callable
 
-import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Path as PathMessage
@@ -21,7 +20,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from belt_common.messages import time_to_nanoseconds
+from belt_common.messages import pose_times, time_to_nanoseconds
 from belt_common.qos import LATCHED_QOS, NEWEST_DELIVERED_QOS, STATE_SUBSCRIBER_QOS
 from belt_common.service_calls import ServiceCallError, call_service, get_parameters, set_parameters
 
@@ -47,21 +46,11 @@ class ExperimentClient(Node):
         # last /clock is the one that says the episode got there; lost under load, the
         # client waited 180 s for a time the sim had reached (a default run's episode).
         self.create_subscription(Clock, '/clock', self._on_clock, NEWEST_DELIVERED_QOS)
-        # The controller publishes its correction only while it follows a reference.
-        self.corrections = 0
-        self.create_subscription(Vector3Stamped, CORRECTION_TOPIC, self._on_correction,
-                                 STATE_SUBSCRIBER_QOS)
-        # The controller publishes the tool pose every cycle: it is up and hears the sim.
-        self.tool_poses = 0
-        self.create_subscription(PoseStamped, TOOL_POSE_TOPIC, self._on_tool_pose,
-                                 STATE_SUBSCRIBER_QOS)
+        # The controller's tool pose and correction (500 Hz each) are heard only while waited
+        # for: a callback for each kept a tenth of a core of a cell busy.
+        self._correction_subscription = None
+        self.corrections: list[Vector3Stamped] = []  # since the last reference published
         self._service_clients: dict[str, object] = {}
-
-    def _on_tool_pose(self, message: PoseStamped) -> None:
-        self.tool_poses += 1
-
-    def _on_correction(self, message: Vector3Stamped) -> None:
-        self.corrections += 1
 
     def _on_clock(self, message: Clock) -> None:
         self.sim_time = time_to_nanoseconds(message.clock) * 1e-9
@@ -84,6 +73,18 @@ class ExperimentClient(Node):
     def sim_now(self, timeout: float = 30.0) -> float:
         self.spin_until(lambda: self.sim_time is not None, timeout, 'waiting for /clock')
         return self.sim_time
+
+    def wait_tool_pose(self, timeout: float) -> None:
+        """Until the controller publishes its tool pose (every cycle): it is up and hears
+        the sim."""
+        heard = []
+        subscription = self.create_subscription(PoseStamped, TOOL_POSE_TOPIC, heard.append,
+                                                STATE_SUBSCRIBER_QOS)
+        try:
+            self.spin_until(lambda: bool(heard), timeout,
+                            'hybrid_controller publishing its tool pose')
+        finally:
+            self.destroy_subscription(subscription)
 
     # --- services --------------------------------------------------------------------------
     def call(self, service_type, name: str, request, timeout: float | None = None,
@@ -133,16 +134,27 @@ class ExperimentClient(Node):
         """Publish the path the controller follows; its duration (s)."""
         if not path.poses:
             raise GraphError('empty reference path')
-        self.corrections = 0
+        # The controller publishes its correction only while it follows a reference: heard
+        # from before it can start, until wait_following has one.
+        if self._correction_subscription is not None:
+            self.destroy_subscription(self._correction_subscription)
+        self.corrections = []
+        self._correction_subscription = self.create_subscription(
+            Vector3Stamped, CORRECTION_TOPIC, self.corrections.append, STATE_SUBSCRIBER_QOS)
         self.reference_publisher.publish(path)
-        stamps = np.array([time_to_nanoseconds(p.header.stamp) for p in path.poses]) * 1e-9
-        return float(stamps[-1] - stamps[0])
+        return float(pose_times(path)[-1])
 
     def wait_following(self, timeout: float) -> None:
         """Until the controller follows the reference just published (its correction
         arrives); GraphError naming the controller's log if it does not."""
+        if self._correction_subscription is None:
+            raise GraphError('wait_following before publish_reference')
         try:
-            self.spin_until(lambda: self.corrections > 0, timeout, 'waiting for the controller')
+            self.spin_until(lambda: bool(self.corrections), timeout,
+                            'waiting for the controller')
         except GraphError:
             raise GraphError(f'hybrid_controller did not follow the reference within '
                              f'{timeout:.0f} s (no {CORRECTION_TOPIC}); see its log') from None
+        finally:
+            self.destroy_subscription(self._correction_subscription)
+            self._correction_subscription = None

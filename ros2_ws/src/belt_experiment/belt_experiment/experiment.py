@@ -113,8 +113,11 @@ class Experiment:
             run_dir=self.run.dir,
             planner_parameters=Path(self.run.artefacts('identify')['planner_parameters']),
             cell_parameters=self.config.cell_parameters, timing=self.config.episode,
+            # From home, the task's start: from the robot's configuration at the call, the
+            # paths differed by micrometres run to run, and so did every episode after them.
             planner_overrides={'batch.count': self.sizes.offline_paths,
-                               'batch.seed': self.config.seeds.offline_paths},
+                               'batch.seed': self.config.seeds.offline_paths,
+                               'batch.start': 'home'},
             offline_bag=Path(offline.get('artefacts', {}).get('bag', '')),
             base_T_pulley=self.base_T_pulley, base_T_start=self.base_T_start,
             base_frame=self.base_frame)
@@ -148,7 +151,7 @@ class Experiment:
     def offline_paths(self) -> dict:
         """Planned on a cell of this process (the episodes' cells come after)."""
         self.cell = self.cell_settings().make_cell(0)
-        self.cell.start()
+        self.cell.start(planner=True)
         graph = self.cell.graph
         log(f'graph up: {list(graph.processes)} (pids {graph.pids()}); logs in '
             f'{graph.log_dir}')

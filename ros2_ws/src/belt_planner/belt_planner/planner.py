@@ -14,8 +14,8 @@ published latched: `~/trajectory`
 timestep), with its diagnostics on /diagnostics.
 
 `~/generate` (std_srvs/Trigger) plans a batch (`batch.*` parameters) from the current
-configuration into a new bag under `batch.output_dir`, in worker processes, while
-`~/plan` keeps answering.
+configuration (or home, `batch.start`) into a new bag under `batch.output_dir`, in worker
+processes, while `~/plan` keeps answering.
 
 Parameters: every setting of belt_planner/planner_config.py, with its range and description;
 defaults in the installed parameter file config/planner.yaml.
@@ -133,8 +133,9 @@ class PlannerNode(AnsweringNode):
             return response
         try:
             config = self.parameters.config
-            q_start = self.joint_states.current(JOINT_STATE_MAX_AGE,
-                                                wait=FIRST_JOINT_STATE_WAIT)
+            q_start = (self.robot.home if config.batch.start == 'home'
+                       else self.joint_states.current(JOINT_STATE_MAX_AGE,
+                                                      wait=FIRST_JOINT_STATE_WAIT))
             output = (Path(config.batch.output_dir).expanduser()
                       / time.strftime('offline_paths_%Y%m%d_%H%M%S'))
             self.get_logger().info(f'generating {config.batch.count} paths into {output}')

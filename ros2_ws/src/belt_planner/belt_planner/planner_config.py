@@ -18,6 +18,9 @@ from belt_planner.belt_model import HuntCrossley
 from belt_planner.trajopt import SolverSettings
 
 # Every setting by dotted name: YAML section.key and ROS parameter alike.
+# Where a node's batch starts. `current`: /joint_states, which a robot holding the belt
+# moves by micrometres from moment to moment; `home`: the robot's home configuration.
+BATCH_STARTS = ('current', 'home')
 SETTINGS: dict[str, Setting] = {
     'path.timesteps': Setting('int', 3, 500, 'joint configurations per path (T)'),
     'path.nominal_duration': Setting('float', 0.5, 120.0, 's, path duration unless the '
@@ -57,6 +60,10 @@ SETTINGS: dict[str, Setting] = {
     'batch.seed': Setting('int', 0, 2 ** 31 - 1, 'seed of the waypoint randomisation'),
     'batch.workers': Setting('int', 1, 64, 'worker processes'),
     'batch.output_dir': Setting('str', description='directory that receives batch bags'),
+    'batch.start': Setting('str', choices=BATCH_STARTS,
+                           description="where `~/generate`'s paths start: the robot's current "
+                           "configuration, or its home (the task's start, the same to the bit "
+                           "in every run)"),
     'waypoints.angle_tolerance': Setting('float', 0.0, 0.5, 'rad, how far round the target '
                                          'pulley a waypoint may lie from its seating via point'),
     'waypoints.radius_tolerance': Setting('float', 0.0, 0.01, 'm, how far from the via point '
@@ -96,6 +103,7 @@ class BatchSettings:
     seed: int
     workers: int
     output_dir: str
+    start: str  # one of BATCH_STARTS
 
 
 @dataclass(frozen=True)
@@ -155,7 +163,7 @@ def build_config(values: dict[str, float | int | str | list],
         batch=BatchSettings(
             count=int(values['batch.count']), seed=int(values['batch.seed']),
             workers=int(values['batch.workers']),
-            output_dir=str(values['batch.output_dir'])))
+            output_dir=str(values['batch.output_dir']), start=str(values['batch.start'])))
 
 
 def load_planner_config(path: Path | str | None = None,

@@ -52,3 +52,5 @@ planner:
       seed: 0
       workers: 2
       output_dir: offline_paths
+      start: current           # `~/generate` from the robot's configuration now; `home`: from
+                               # its home (the experiment's, so a rerun plans the same paths)

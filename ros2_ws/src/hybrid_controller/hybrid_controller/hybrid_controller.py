@@ -42,7 +42,12 @@ from trajectory_msgs.msg import JointTrajectory
 
 from belt_common.answering_node import AnsweringNode
 from belt_common.kinematics import Kinematics
-from belt_common.messages import joint_path_from_message, pose_to_matrix, time_to_nanoseconds
+from belt_common.messages import (
+    joint_path_from_message,
+    pose_times,
+    pose_to_matrix,
+    time_to_nanoseconds,
+)
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS
@@ -146,10 +151,7 @@ class HybridControllerNode(AnsweringNode):
                 raise ValueError('path has no poses')
             if message.header.frame_id and message.header.frame_id != self.base_frame:
                 raise ValueError(f'path is in {message.header.frame_id!r}, not {self.base_frame!r}')
-            stamps = np.array([time_to_nanoseconds(p.header.stamp) for p in message.poses])
-            # Times from the first pose, in exact integer ns first: the same numbers whatever
-            # the path's absolute stamps.
-            times = (stamps - stamps[0]) * 1e-9
+            times = pose_times(message)  # the same numbers whatever the absolute stamps
             poses = np.array([pose_to_matrix(p.pose) for p in message.poses])
             reference = ToolReference.from_poses(times, poses)
         except ValueError as error:
