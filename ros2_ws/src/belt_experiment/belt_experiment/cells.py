@@ -34,6 +34,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from belt_common.ray_cluster import ray_cluster
 from belt_experiment.cell import Cell, EpisodeSpec
 from belt_experiment.config import EpisodeTiming
 
@@ -243,12 +244,10 @@ class RayCells:
         return inputs
 
     def run(self, specs: list[EpisodeSpec], on_message: Callable[[tuple], None]) -> None:
-        import ray
-        started_here = not ray.is_initialized()
-        if started_here:
-            ray.init(address=None if self.address == 'local' else self.address,
-                     include_dashboard=False, log_to_driver=False,
-                     **({'num_cpus': self.count} if self.address == 'local' else {}))
+        with ray_cluster(self.address, local_cpus=self.count) as ray:
+            self._run(ray, specs, on_message)
+
+    def _run(self, ray, specs: list[EpisodeSpec], on_message: Callable[[tuple], None]) -> None:
         actor_class = ray.remote(num_cpus=1, max_restarts=0)(CellActor)
         inputs = None if self.shared else self._inputs()
         checkpoints = {}
@@ -298,8 +297,6 @@ class RayCells:
                 except ray.exceptions.RayError as error:
                     on_message(('failed', index, '', f'cell did not stop: {_describe(error)}'))
                 on_message(('done', index, ''))
-            if started_here:
-                ray.shutdown()
 
 
 def describe_failures(failures: list[tuple[int, str, str]]) -> str:

@@ -7,9 +7,11 @@ among the points that pass the planner's feasibility checks: the "various waypoi
 Path i of a batch with seed s uses the random stream `default_rng([s, i])`, so a path
 depends only on (seed, i): the batch is reproducible whatever the number of workers or
 the order they finish in. Paths are solved in worker processes (spawned, so a caller
-holding DDS threads is never forked) and written in index order, each successful path as
-three messages with the same log time and header stamp, `first_stamp_ns` (in the custom
-metadata) plus i milliseconds:
+holding DDS threads is never forked), or with `ray_address` in Ray actors of that cluster
+(`belt_common.ray_cluster`; `workers` of them, one CPU each, wherever Ray places them,
+each machine with this workspace set up at the same path), and written in index order,
+each successful path as three messages with the same log time and header stamp,
+`first_stamp_ns` (in the custom metadata) plus i milliseconds:
 - `/offline/trajectory` trajectory_msgs/JointTrajectory, the timed joint path;
 - `/offline/path` nav_msgs/Path, the gripper poses stamped at their times;
 - `/offline/forces` std_msgs/Float64MultiArray, the predicted belt force per timestep (N).
@@ -33,6 +35,7 @@ from belt_common.bags import BagWriter, qos_profiles_yaml, serialize_cdr
 from belt_common.joint_path import JointPath
 from belt_common.messages import joint_path_to_message, path_message, time_message
 from belt_common.qos import LATCHED_QOS
+from belt_common.ray_cluster import ray_cluster
 from belt_description.robot import load_robot_config
 from belt_planner.offline_planner import OfflinePlanner
 from belt_planner.planner_config import PlannerConfig
@@ -98,6 +101,16 @@ def _plan_in_worker(seed: int, index: int) -> PathResult:
     return plan_indexed(_worker_planner, _worker_start, seed, index)
 
 
+class BatchWorker:
+    """A planner of a batch's paths in a Ray actor (made remote by `generate_batch`)."""
+
+    def __init__(self, config: PlannerConfig, q_start: np.ndarray) -> None:
+        self.planner, self.q_start = OfflinePlanner(config), q_start
+
+    def plan(self, seed: int, index: int) -> PathResult:
+        return plan_indexed(self.planner, self.q_start, seed, index)
+
+
 def forces_message(forces: np.ndarray) -> Float64MultiArray:
     message = Float64MultiArray(data=[float(f) for f in forces])
     message.layout.dim.append(MultiArrayDimension(label='timestep_force_n', size=len(forces),
@@ -107,12 +120,13 @@ def forces_message(forces: np.ndarray) -> Float64MultiArray:
 
 def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | str, *,
                    count: int | None = None, seed: int | None = None,
-                   workers: int | None = None,
+                   workers: int | None = None, ray_address: str | None = None,
                    progress: Callable[[int, int, int], None] | None = None) -> BatchSummary:
     """Plan `count` randomised paths from `q_start` and write the successful ones to a bag.
 
-    `progress(done, written, total)` is called after each path. Raises BagError if the
-    bag cannot be created; failed paths are listed in the summary, never written.
+    `workers` processes, or Ray actors of the cluster at `ray_address` ('local', 'auto' or
+    host:port). `progress(done, written, total)` is called after each path. Raises BagError
+    if the bag cannot be created; failed paths are listed in the summary, never written.
     """
     count = config.batch.count if count is None else count
     seed = config.batch.seed if seed is None else seed
@@ -150,7 +164,17 @@ def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | st
             if progress:
                 progress(done, written, count)
 
-        if workers == 1:
+        if ray_address is not None:
+            with ray_cluster(ray_address, local_cpus=workers) as ray:
+                from ray.util import ActorPool
+                worker = ray.remote(num_cpus=1, max_restarts=0)(BatchWorker)
+                pool = ActorPool([worker.remote(config, q_start) for _ in range(workers)])
+                # map gives the results in index order, whichever actor finished first.
+                results_in_order = pool.map(lambda actor, index: actor.plan.remote(seed, index),
+                                            range(count))
+                for done, result in enumerate(results_in_order, start=1):
+                    record(result, done)
+        elif workers == 1:
             planner = OfflinePlanner(config)
             for index in range(count):
                 record(plan_indexed(planner, q_start, seed, index), index + 1)

@@ -1,9 +1,12 @@
 """Console script `generate_paths`: a batch of offline belt paths into a rosbag2 bag.
 
     generate_paths --count 100 --seed 0 --workers 2 --output offline_paths/batch_0
+    generate_paths --count 5000 --ray auto --workers 64 --output offline_paths/batch_1
 
 Uses config/planner.yaml (or --config), starting from the robot's home configuration
-(the task's grasp pose) unless --start gives six joint angles.
+(the task's grasp pose) unless --start gives six joint angles. With --ray the paths are
+planned by `--workers` Ray actors of that cluster ('auto': the one of `ray start` on this
+machine; 'local': one started here) and come back to this process, which writes the bag.
 """
 
 from __future__ import annotations
@@ -26,7 +29,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--config', help='planner YAML (default: the installed planner.yaml)')
     parser.add_argument('--count', type=int, help='number of paths (default: batch.count)')
     parser.add_argument('--seed', type=int, help='randomisation seed (default: batch.seed)')
-    parser.add_argument('--workers', type=int, help='worker processes (default: batch.workers)')
+    parser.add_argument('--workers', type=int,
+                        help='worker processes, or Ray actors (default: batch.workers)')
+    parser.add_argument('--ray', metavar='ADDRESS',
+                        help="plan on the Ray cluster at ADDRESS ('auto', 'local' or "
+                        "host:port); without it no Ray process is started")
     parser.add_argument('--start', type=float, nargs=6, metavar='Q',
                         help='start joint angles, driver order (default: home)')
     parser.add_argument('--output', required=True, help='bag directory to create')
@@ -40,8 +47,9 @@ def main(argv: list[str] | None = None) -> int:
                 bar.update(done - bar.n)
                 bar.set_postfix(written=written)
             summary = generate_batch(config, q_start, args.output, count=args.count,
-                                     seed=args.seed, workers=args.workers, progress=progress)
-    except (ConfigError, BagError, ValueError) as error:
+                                     seed=args.seed, workers=args.workers,
+                                     ray_address=args.ray, progress=progress)
+    except (ConfigError, BagError, ValueError, ConnectionError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     for index, reason in sorted(summary.failures.items()):

@@ -68,3 +68,21 @@ def test_an_unwritable_output_is_a_clear_error(tmp_path):
     with pytest.raises(BagError, match='cannot create bag'):
         generate_batch(load_planner_config(), load_robot_config().home, blocker / 'bag',
                        count=1, workers=1)
+
+
+def test_batch_on_a_local_ray_cluster_is_the_batch_of_the_worker_processes(tmp_path):
+    config, home = load_planner_config(), load_robot_config().home
+    progress = []
+    on_ray = generate_batch(config, home, tmp_path / 'ray', count=COUNT, seed=5, workers=2,
+                            ray_address='local', progress=lambda *a: progress.append(a))
+    serial = generate_batch(config, home, tmp_path / 'serial', count=COUNT, seed=5, workers=1)
+    assert on_ray.written == serial.written == COUNT and not on_ray.failures
+    assert [p[0] for p in progress] == list(range(1, COUNT + 1))
+    for a, b in zip(on_ray.paths, serial.paths):
+        assert a.index == b.index
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.forces, b.forces)
+    on_ray_paths = [m for topic, _, m in read_with_rosbags(on_ray.bag) if topic == '/offline/path']
+    assert len(on_ray_paths) == COUNT
+    import ray
+    assert not ray.is_initialized()  # the cluster started for the batch is gone with it
