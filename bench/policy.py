@@ -33,6 +33,7 @@ from bench_output import write_figures
 from scipy.spatial.transform import Rotation
 
 from bc_policy import metrics, synthetic
+from bc_policy.model import policy_state
 from bc_policy.policy_config import load_policy_config
 from bc_policy.rollout import generate
 from bc_policy.training import evaluate, stepped_path, train, training_set
@@ -77,7 +78,8 @@ def main() -> int:
     baseline_rmse = nearest_start_baseline(data.train, data.validation, config)
 
     torch.set_num_threads(1)  # as the node runs it
-    state = (base_T_home[:3, 3] - base_p_pulley)[None, :]
+    # The first step's state, as the rollout builds it (with the progress, 0, if it has one).
+    state = policy_state(config.model, base_T_home[:3, 3] - base_p_pulley, np.zeros(1))
     for _ in range(100):
         policy.predict(state)
     step_times = []
