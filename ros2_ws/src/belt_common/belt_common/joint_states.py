@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -32,13 +33,16 @@ class JointStateMonitor:
         self.received = -math.inf   # monotonic time of the newest sample
         self._node, self._callback_group = node, callback_group
         self._subscribed = False
+        self._subscribing = threading.Lock()  # requests of a multi-threaded node: one subscribes
 
     def _subscribe(self) -> None:
         from sensor_msgs.msg import JointState
-        self._node.create_subscription(JointState, '/joint_states', self._on_message,
-                                       STATE_SUBSCRIBER_QOS,
-                                       callback_group=self._callback_group)
-        self._subscribed = True
+        with self._subscribing:
+            if not self._subscribed:
+                self._node.create_subscription(JointState, '/joint_states', self._on_message,
+                                               STATE_SUBSCRIBER_QOS,
+                                               callback_group=self._callback_group)
+                self._subscribed = True
 
     def _on_message(self, message) -> None:
         try:
