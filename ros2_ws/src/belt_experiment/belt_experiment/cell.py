@@ -36,7 +36,12 @@ from belt_common.messages import matrix_to_pose, path_message, pose_times, pose_
 from belt_common.process_graph import Graph
 from belt_experiment.client import ExperimentClient
 from belt_experiment.config import EpisodeTiming
-from belt_experiment.results import correction_size, failure_reason, read_episode_bag
+from belt_experiment.results import (
+    correction_size,
+    correction_while_following,
+    failure_reason,
+    read_episode_bag,
+)
 
 RESET_SETTLE = 0.6  # s of sim time after a reset: the controller's 0.5 s wrench tare window
 # s of sim time from a reset to the reference's start: the tare window and the client's
@@ -195,7 +200,8 @@ class Cell:
                 'peak_tension_n': float(metrics.get('peak_tension_n', float('nan'))),
                 'reference_duration_s': duration, 'truth': reset['truth'],
                 'metrics': metrics, 'bag': str(bag), 'recorder': report,
-                **correction_size(read_episode_bag(bag)['correction'])}
+                **correction_size(correction_while_following(read_episode_bag(bag), start,
+                                                             release_at))}
 
 
 def _milliseconds(seconds: float) -> float:

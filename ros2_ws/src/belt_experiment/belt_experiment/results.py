@@ -62,8 +62,8 @@ def _seconds(stamp) -> float:
 
 def read_episode_bag(bag: Path) -> dict[str, np.ndarray]:
     """Tool path, reference, correction and tension of one episode bag (s of sim time)."""
-    series: dict[str, list] = {'tool_t': [], 'tool_position': [], 'correction': [],
-                               'tension_t': [], 'tension': []}
+    series: dict[str, list] = {'tool_t': [], 'tool_position': [], 'correction_ns': [],
+                               'correction': [], 'tension_t': [], 'tension': []}
     reference = np.zeros((0, 3))
     topics = (TOOL_POSE_TOPIC, REFERENCE_TOPIC, BELT_STATE_TOPIC, CORRECTION_TOPIC)
     with AnyReader([Path(bag)], default_typestore=_typestore) as reader:
@@ -79,15 +79,32 @@ def read_episode_bag(bag: Path) -> dict[str, np.ndarray]:
                 series['tension'].append(message.vector.z)
             elif connection.topic == CORRECTION_TOPIC:
                 v = message.vector
+                stamp = message.header.stamp
+                series['correction_ns'].append(stamp.sec * 1_000_000_000 + stamp.nanosec)
                 series['correction'].append((v.x, v.y, v.z))
             else:
                 reference = np.array([(pose.pose.position.x, pose.pose.position.y,
                                        pose.pose.position.z) for pose in message.poses])
     traces = {name: np.array(values) for name, values in series.items()}
+    traces['correction_ns'] = traces['correction_ns'].astype(np.int64)
     for name in ('tool_position', 'correction'):
         traces[name] = traces[name].reshape(-1, 3)
     traces['reference'] = reference
     return traces
+
+
+def correction_while_following(traces: dict[str, np.ndarray], start_s: float,
+                               release_s: float) -> np.ndarray:
+    """The correction (N, 3) m stamped from the reference's start to the release. The
+    samples the recorder got after the release depend on when it was stopped (the
+    controller's last ones can still be on their way), so a correction measured over the
+    whole bag differed in its fourth digit between cells. Both ends are taken half a
+    millisecond early: no 2 ms sim step lies on one, whatever the last bits of the
+    episode's sim times."""
+    first = int(round(start_s * 1e9)) - 500_000
+    last = int(round(release_s * 1e9)) - 500_000
+    stamps = traces['correction_ns']
+    return traces['correction'][(stamps > first) & (stamps < last)]
 
 
 def correction_size(correction: np.ndarray) -> dict[str, float]:

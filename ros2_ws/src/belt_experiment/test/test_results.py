@@ -6,6 +6,7 @@ import pytest
 
 from belt_experiment.results import (
     correction_size,
+    correction_while_following,
     failure_reason,
     table_row,
     wilson_interval,
@@ -76,3 +77,19 @@ def test_correction_size_is_rms_and_largest_in_millimetres():
     assert size['correction_max_mm'] == pytest.approx(5.0)
     assert size['correction_rms_mm'] == pytest.approx(np.sqrt(12.5))
     assert np.isnan(correction_size(np.zeros((0, 3)))['correction_rms_mm'])
+
+
+def test_the_correction_is_measured_from_the_references_start_to_the_release():
+    # A sample every 2 ms of sim time from 10 s to 20 s; 1 mm of correction from 12.004 s
+    # to 18.0 s, 7 mm (recorded after the release) from there on.
+    stamps = np.arange(10_000_000_000, 20_000_000_001, 2_000_000, dtype=np.int64)
+    correction = np.zeros((len(stamps), 3))
+    correction[:, 0] = np.where(stamps < 18_000_000_000, 0.001, 0.007)
+    traces = {'correction_ns': stamps, 'correction': correction}
+    # The episode's times as another cell's sim clock computes them, last bits apart.
+    for start, release in ((12.004, 18.0), (12.004 + 3e-10, 18.0 - 3e-10),
+                           (12.004 - 3e-10, 18.0 + 3e-10)):
+        following = correction_while_following(traces, start, release)
+        # 12.004 up to, not including, 18.0: 2998 steps.
+        assert len(following) == 2998
+        assert correction_size(following)['correction_max_mm'] == pytest.approx(1.0)
