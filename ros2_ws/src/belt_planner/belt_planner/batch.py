@@ -74,13 +74,12 @@ class BatchSummary:
 # The batch holds results, offered like the planner's latched ~/path: reliable, transient.
 BATCH_QOS = qos_profiles_yaml([LATCHED_QOS])
 
-_worker_planner: OfflinePlanner | None = None
-_worker_start: np.ndarray | None = None
+_worker: 'BatchWorker | None' = None  # a pool process's planner
 
 
 def _init_worker(config: PlannerConfig, q_start: np.ndarray) -> None:
-    global _worker_planner, _worker_start
-    _worker_planner, _worker_start = OfflinePlanner(config), q_start
+    global _worker
+    _worker = BatchWorker(config, q_start)
 
 
 def plan_indexed(planner: OfflinePlanner, q_start: np.ndarray, seed: int,
@@ -98,11 +97,12 @@ def plan_indexed(planner: OfflinePlanner, q_start: np.ndarray, seed: int,
 
 
 def _plan_in_worker(seed: int, index: int) -> PathResult:
-    return plan_indexed(_worker_planner, _worker_start, seed, index)
+    return _worker.plan(seed, index)
 
 
 class BatchWorker:
-    """A planner of a batch's paths in a Ray actor (made remote by `generate_batch`)."""
+    """A planner of a batch's paths from one start: in this process, in a pool process or
+    in a Ray actor (made remote by `generate_batch`)."""
 
     def __init__(self, config: PlannerConfig, q_start: np.ndarray) -> None:
         self.planner, self.q_start = OfflinePlanner(config), q_start
@@ -167,17 +167,17 @@ def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | st
         if ray_address is not None:
             with ray_cluster(ray_address, local_cpus=workers) as ray:
                 from ray.util import ActorPool
-                worker = ray.remote(num_cpus=1, max_restarts=0)(BatchWorker)
-                pool = ActorPool([worker.remote(config, q_start) for _ in range(workers)])
+                remote_worker = ray.remote(num_cpus=1, max_restarts=0)(BatchWorker)
+                pool = ActorPool([remote_worker.remote(config, q_start) for _ in range(workers)])
                 # map gives the results in index order, whichever actor finished first.
                 results_in_order = pool.map(lambda actor, index: actor.plan.remote(seed, index),
                                             range(count))
                 for done, result in enumerate(results_in_order, start=1):
                     record(result, done)
         elif workers == 1:
-            planner = OfflinePlanner(config)
+            worker = BatchWorker(config, q_start)
             for index in range(count):
-                record(plan_indexed(planner, q_start, seed, index), index + 1)
+                record(worker.plan(seed, index), index + 1)
         else:
             context = multiprocessing.get_context('spawn')
             with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
