@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 
 from belt_common.process_graph import executable_path
 from belt_description.config import ConfigError
+from belt_description.task_board import load_task_board
 from belt_experiment.config import default_config_path, load_experiment_config
 from belt_experiment.results import CONDITIONS, read_episode_bag
 
@@ -150,6 +151,22 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
     for policy in summary['policies'].values():
         assert policy['trained_on'] and set(policy['trained_on']) <= set(
             run['stages']['demonstrations']['artefacts']['episodes'])
+        assert policy['pulley'] == 'measured'
+    # Each demonstration recorded its target pulley where the instance really had it.
+    board = load_task_board()
+    index = json.loads((output_dir / 'dataset' / 'index.json').read_text())
+    for entry in index['episodes']:
+        record = json.loads((output_dir / 'episodes'
+                             / f'{Path(entry["bag"]).parent.name}.json').read_text())
+        true_pulley = board.with_target_offset(np.array(record['truth']['target_offset_m']))
+        with np.load(output_dir / 'dataset' / entry['file']) as arrays:
+            np.testing.assert_allclose(arrays['target_pulley_position'],
+                                       true_pulley.base_T_pulley(board.target)[:3, 3],
+                                       atol=1e-12)
+    # The policies' episodes were served for the instance's measured pulley.
+    for name, episode in summary['episodes'].items():
+        record = json.loads((output_dir / 'episodes' / f'{name}.json').read_text())
+        assert record['goal'] == ('measured' if record['policy'] else 'nominal'), name
     for row in summary['table']:
         low, high = row['success_rate_ci95']
         assert 0.0 <= low <= row['success_rate'] <= high <= 1.0, row

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import rclpy
 from conftest import wait_until
-from geometry_msgs.msg import PoseArray, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -246,6 +246,17 @@ def test_services_truth_and_pulley_poses(client, tmp_path):
         first = client.call(Trigger, '/sim/reset', Trigger.Request())
         again = client.call(Trigger, '/sim/reset', Trigger.Request())
         assert json.loads(first.message)['truth'] == json.loads(again.message)['truth']
+        # The measured target pulley: the true small pulley, stamped with the reset's time.
+        reset_ns = round(json.loads(again.message)['sim_time_s'] * 1e9)
+        measured: list[PoseStamped] = []
+        client.create_subscription(PoseStamped, '/sim/target_pulley', measured.append,
+                                   LATCHED_QOS)
+        assert wait_until(lambda: measured, 20.0, client)
+        stamp = measured[-1].header.stamp
+        assert abs(stamp.sec * 10 ** 9 + stamp.nanosec - reset_ns) < 1000
+        assert measured[-1].header.frame_id == 'base_link'
+        assert (measured[-1].pose.position.x, measured[-1].pose.position.y) == (
+            pytest.approx(true_small.x, abs=1e-12), pytest.approx(true_small.y, abs=1e-12))
 
         evaluation = client.call(Trigger, '/sim/evaluate', Trigger.Request())
         metrics = json.loads(evaluation.message)

@@ -11,7 +11,10 @@ Two sources:
      m and `tool_orientation` (N, 4) x, y, z, w: the gripper_tcp pose in base_link, i.e.
      the corrected path; optionally `offline_position` (N, 3) m (= tool_position -
      correction: the reference the controller tracked). An episode without
-     `offline_position` is a demonstration without a known correction.
+     `offline_position` is a demonstration without a known correction;
+   - optionally `target_pulley_position` (3,) m: the target pulley's groove centre in
+     base_link as measured in the cell while the episode was recorded (where it really
+     was; the policies' state is taken relative to it with `data.pulley: measured`).
    Any other array is ignored. A missing or malformed field raises DemonstrationError
    naming the file and the field.
 
@@ -50,10 +53,12 @@ class DemonstrationError(ValueError):
 @dataclass(frozen=True)
 class Demonstration:
     """A path to imitate (`corrected`) and, when known, the offline reference it corrects,
-    sampled at the same times."""
+    sampled at the same times, and the target pulley's groove centre (base frame, m) as
+    measured while it was recorded."""
     name: str
     corrected: ToolPath
     offline: ToolPath | None = None
+    base_p_pulley: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.offline is not None and not np.array_equal(self.offline.times,
@@ -95,7 +100,7 @@ def trim_still_ends(demonstration: Demonstration, radius: float) -> Demonstratio
                         path.base_q_tool[first:last + 1])
 
     return Demonstration(demonstration.name, cut(demonstration.corrected),
-                         cut(demonstration.offline))
+                         cut(demonstration.offline), demonstration.base_p_pulley)
 
 
 def _field(arrays, path: Path, name: str, shape_tail: tuple[int, ...], count: int | None):
@@ -131,13 +136,15 @@ def load_episode(path: Path | str) -> Demonstration:
         orientation = _field(arrays, path, 'tool_orientation', (4,), count)
         offline = (_field(arrays, path, 'offline_position', (3,), count)
                    if 'offline_position' in arrays.files else None)
+        pulley = (_field(arrays, path, 'target_pulley_position', (), 3)
+                  if 'target_pulley_position' in arrays.files else None)
     try:
         corrected = ToolPath(times, position, orientation)
         # The controller tracked the offline position; its orientation is the tool's.
         reference = ToolPath(times, offline, orientation) if offline is not None else None
     except ValueError as error:
         raise DemonstrationError(f'{path}: {error}') from None
-    return Demonstration(path.stem, corrected, reference)
+    return Demonstration(path.stem, corrected, reference, pulley)
 
 
 def load_dataset(directory: Path | str) -> list[Demonstration]:

@@ -38,9 +38,11 @@ from bc_policy.policy_config import ModelSettings, PolicyConfig, policy_config_f
 from belt_description.config import ConfigError
 
 CHECKPOINT_FORMAT = 'bc_policy.policy'
-CHECKPOINT_VERSION = '3'  # 2: the state may hold the progress (model.state); 3: training.keep
-# Versions read. A version 2 checkpoint was trained keeping its best validation network.
-READ_VERSIONS = ('2', CHECKPOINT_VERSION)
+# 2: the state may hold the progress (model.state); 3: training.keep; 4: data.pulley
+CHECKPOINT_VERSION = '4'
+# Versions read. A version 2 checkpoint was trained keeping its best validation network;
+# versions 2 and 3 on states relative to the nominal pulley.
+READ_VERSIONS = ('2', '3', CHECKPOINT_VERSION)
 POSITION = slice(0, 3)  # the state's position part; a fourth entry is the progress
 OUTPUT_SIZE = 9  # displacement (3) + 6D orientation (6)
 # Standard deviations below these are treated as these (a constant output, e.g. a fixed
@@ -197,6 +199,8 @@ class Policy:
             stored = json.loads(metadata['config'])
             if metadata['version'] == '2' and isinstance(stored.get('training'), dict):
                 stored['training'].setdefault('keep', 'best_validation')
+            if metadata['version'] in ('2', '3') and isinstance(stored.get('data'), dict):
+                stored['data'].setdefault('pulley', 'nominal')
             config = policy_config_from_dict(stored, f'{path} (stored configuration)')
             summary = json.loads(metadata.get('summary', '{}'))
         except (KeyError, json.JSONDecodeError) as error:

@@ -16,11 +16,20 @@ from belt_description.config import ConfigReader, load_yaml
 from belt_description.paths import share_file
 
 
+# The pulley a demonstration's states are relative to. `measured`: the target pulley as
+# measured in the cell while it was recorded (the dataset's `target_pulley_position`; the
+# nominal one for a demonstration without it), and a served path's goal is then the
+# measured pulley of its instance; `nominal`: the task board's modelled pulley for every
+# demonstration (docs/BC_POLICY.md, "Which pulley").
+PULLEYS = ('measured', 'nominal')
+
+
 @dataclass(frozen=True)
 class DataSettings:
     step_length: float
     still_radius: float
     end_repeats: int
+    pulley: str = 'measured'  # one of PULLEYS
 
 
 @dataclass(frozen=True)
@@ -113,7 +122,8 @@ def read_policy_config(reader: ConfigReader) -> PolicyConfig:
     section = reader.section('data')
     data = DataSettings(step_length=section.number('step_length', positive=True, maximum=0.05),
                         still_radius=section.number('still_radius', minimum=0.0, maximum=0.05),
-                        end_repeats=section.integer('end_repeats', minimum=1, maximum=100))
+                        end_repeats=section.integer('end_repeats', minimum=1, maximum=100),
+                        pulley=section.string('pulley', choices=PULLEYS))
     section.finish()
 
     section = reader.section('virtual')

@@ -3,7 +3,8 @@ rollout, and the evaluation of a policy against demonstrations. No rclpy.
 
 Samples. Every demonstration is trimmed of its still ends and resampled every
 `step_length` metres of arc length (`ToolPath.by_arc_length`); sample k pairs the state
-`base_p_k - base_p_pulley` (with `model.state: position_and_progress`, and the progress
+`base_p_k - base_p_pulley` (the demonstration's measured pulley with `data.pulley:
+measured`, else the nominal; with `model.state: position_and_progress`, and the progress
 `k * step_length`, the path's phase in policy steps) with the action "pose k + 1" (its
 displacement and 6D orientation); the final pose is also its own action, `end_repeats`
 times, so arriving means stopping.
@@ -50,6 +51,7 @@ from bc_policy.virtual import VirtualDemonstration, virtual_demonstrations
 @dataclass(frozen=True)
 class Samples:
     pulley_p_tool: np.ndarray   # (M, 3) the state's position relative to the pulley
+    base_p_pulley: np.ndarray   # (M, 3) that pulley (its demonstration's)
     progress: np.ndarray        # (M,) the phase: steps from the path's start * step_length (m)
     base_p_tool: np.ndarray     # (M, 3) the state's absolute position
     base_p_next: np.ndarray     # (M, 3) the action's position
@@ -64,8 +66,18 @@ def stepped_path(demonstration: Demonstration, settings: DataSettings) -> ToolPa
     return trimmed.corrected.by_arc_length(settings.step_length)
 
 
+def demonstration_pulleys(demonstrations: list[Demonstration], nominal: np.ndarray,
+                          settings: DataSettings) -> np.ndarray:
+    """(D, 3) the pulley each demonstration's states are relative to (`data.pulley`)."""
+    nominal = np.asarray(nominal, dtype=float)
+    return np.array([d.base_p_pulley if settings.pulley == 'measured'
+                     and d.base_p_pulley is not None else nominal for d in demonstrations])
+
+
 def build_samples(demonstrations: list[Demonstration], base_p_pulley: np.ndarray,
                   settings: DataSettings) -> Samples:
+    """Samples of every demonstration; `base_p_pulley` the nominal pulley."""
+    pulleys = demonstration_pulleys(demonstrations, base_p_pulley, settings)
     parts, ends = [], []
     for index, demonstration in enumerate(demonstrations):
         path = stepped_path(demonstration, settings)
@@ -81,8 +93,8 @@ def build_samples(demonstrations: list[Demonstration], base_p_pulley: np.ndarray
                       np.full(len(current), index)))
     current, progress, following, following_6d, owner = (np.concatenate(column)
                                                          for column in zip(*parts))
-    return Samples(current - base_p_pulley, progress, current, following, following_6d, owner,
-                   min(ends))
+    return Samples(current - pulleys[owner], pulleys[owner], progress, current, following,
+                   following_6d, owner, min(ends))
 
 
 @dataclass(frozen=True)
@@ -137,10 +149,13 @@ class TrainingReport:
 
 def _rollouts_from_starts(policy: Policy, demonstrations: list[Demonstration],
                           base_p_pulley: np.ndarray):
+    """Rollouts from each demonstration's start, towards its own pulley (`data.pulley`;
+    `base_p_pulley` the nominal one)."""
     paths = [stepped_path(d, policy.config.data) for d in demonstrations]
     starts = np.array([path.base_p_tool[0] for path in paths])
     start_rotations = Rotation.concatenate([path.rotations[0] for path in paths])
-    return paths, rollout_batch(policy, starts, start_rotations, base_p_pulley)
+    pulleys = demonstration_pulleys(demonstrations, base_p_pulley, policy.config.data)
+    return paths, rollout_batch(policy, starts, start_rotations, pulleys)
 
 
 def validation_rmse(policy: Policy, demonstrations: list[Demonstration],
@@ -196,7 +211,8 @@ def train(train_demonstrations: list[Demonstration],
 
     states = torch.tensor(states_array, dtype=torch.float32)
     noise_std = torch.tensor(noise_scale, dtype=torch.float32)
-    next_positions = torch.tensor(samples.base_p_next - base_p_pulley, dtype=torch.float32)
+    next_positions = torch.tensor(samples.base_p_next - samples.base_p_pulley,
+                                  dtype=torch.float32)
     next_6d = torch.tensor(samples.next_6d, dtype=torch.float32)
     optimiser = torch.optim.Adam(network.parameters(), lr=settings.learning_rate)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
@@ -248,5 +264,5 @@ def train(train_demonstrations: list[Demonstration],
     summary = {**report.summary(), 'train_demonstrations': len(train_demonstrations),
                'validation_demonstrations': len(validation_demonstrations),
                'training_samples': len(states),
-               'base_p_pulley': base_p_pulley.tolist()}
+               'base_p_pulley': base_p_pulley.tolist(), 'pulley': config.data.pulley}
     return Policy(config, network, normalisation, summary), report

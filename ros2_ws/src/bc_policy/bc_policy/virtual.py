@@ -15,7 +15,9 @@ in turn) and the correction of demonstration `default_rng([seed, k]).integers(n)
 virtual path depends only on (seed, k), whatever the count. The correction is taken in
 normalised time: correction(tau) of its own demonstration, linearly interpolated at the
 offline path's sample times tau = t / duration. The virtual corrected path is then
-`fit(tau) + correction(tau)` at the offline path's own samples and timing.
+`fit(tau) + correction(tau)` at the offline path's own samples and timing. Its target
+pulley is the correction's demonstration's: the person corrected for that pulley, so the
+corrected path belongs to it.
 """
 
 from __future__ import annotations
@@ -125,9 +127,10 @@ def virtual_demonstrations(offline_paths: list[ToolPath], corrected: list[Demons
         fit = fits[offline_index]
         tau = path.times / path.duration
         fitted = ToolPath(path.times, fit(tau), path.base_q_tool)
-        virtual = ToolPath(path.times, fitted.base_p_tool
-                           + correction_at(sources[correction_index], tau), path.base_q_tool)
+        source = sources[correction_index]
+        virtual = ToolPath(path.times, fitted.base_p_tool + correction_at(source, tau),
+                           path.base_q_tool)
         result.append(VirtualDemonstration(
-            Demonstration(f'virtual_{k:04d}', virtual, fitted), offline_index,
-            correction_index, fit))
+            Demonstration(f'virtual_{k:04d}', virtual, fitted, source.base_p_pulley),
+            offline_index, correction_index, fit))
     return result

@@ -4,6 +4,8 @@ data:
   step_length: 0.002        # demonstrations resampled every 2 mm of arc length: one policy step
   still_radius: 0.0005      # samples within this of the start/end position are standing still: trimmed
   end_repeats: 5            # the final pose as its own target this many times: teaches the policy to stop
+  pulley: measured          # states relative to the target pulley each demonstration recorded (where
+                            # it really was); `nominal`: the task board's modelled pulley for all
 virtual:
   count: 100                # virtual demonstrations (paper: 100 virtual + 10 human)
   seed: 0                   # pairing of corrections with offline paths

@@ -37,7 +37,8 @@ def episode_arrays(samples=120, rate_hz=100.0, still=10):
             'tool_orientation': orientation, 'correction': correction,
             'offline_position': tool - correction, 'wrench': np.zeros((samples, 6)),
             'joint_positions': np.zeros((samples, 6)),
-            'planned_path_position': offline[::10], 'planned_path_orientation': orientation[::10]}
+            'planned_path_position': offline[::10], 'planned_path_orientation': orientation[::10],
+            'target_pulley_position': np.array([0.9, -0.1, 0.05])}
 
 
 def write_dataset(directory, episodes):
@@ -62,6 +63,7 @@ def test_dataset_episodes_load_with_their_pure_correction(tmp_path):
     np.testing.assert_array_equal(first.corrected.base_p_tool, arrays['tool_position'])
     np.testing.assert_allclose(first.correction, arrays['correction'], atol=1e-15)
     np.testing.assert_array_equal(first.offline.times, first.corrected.times)
+    np.testing.assert_array_equal(first.base_p_pulley, [0.9, -0.1, 0.05])
     # Samples 0-10 are at the start (u = 0), 109-119 at the end (u = 1): trimmed but for
     # one still sample at each end.
     trimmed = trim_still_ends(first, radius=0.0005)
@@ -72,10 +74,10 @@ def test_dataset_episodes_load_with_their_pure_correction(tmp_path):
 
 def test_an_episode_without_offline_position_has_no_correction(tmp_path):
     arrays = episode_arrays()
-    del arrays['offline_position'], arrays['correction']
+    del arrays['offline_position'], arrays['correction'], arrays['target_pulley_position']
     directory = write_dataset(tmp_path / 'dataset', {'uncorrected': arrays})
     demonstration = load_dataset(directory)[0]
-    assert demonstration.offline is None
+    assert demonstration.offline is None and demonstration.base_p_pulley is None
     with pytest.raises(ValueError, match='no offline reference'):
         demonstration.correction
 
@@ -89,6 +91,8 @@ def test_an_episode_without_offline_position_has_no_correction(tmp_path):
      ["field 'offline_position' has shape"]),
     (lambda a: a['tool_position'].__setitem__((5, 1), np.nan),
      ["'tool_position' holds NaN"]),
+    (lambda a: a['target_pulley_position'].__setitem__(0, np.inf),
+     ["'target_pulley_position' holds NaN or infinite"]),
     (lambda a: a.update(t=a['t'][::-1].copy()), ['times must strictly increase']),
 ])
 def test_malformed_episodes_are_refused_naming_file_and_field(tmp_path, damage, words):

@@ -1,6 +1,7 @@
 """Behaviour cloning on synthetic demonstrations: accuracy on held-out demonstrations,
 checkpoints, rollout into a timed path and a joint trajectory."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -13,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from bc_policy import synthetic
 from bc_policy.demonstrations import Demonstration
 from bc_policy.model import CheckpointError, Policy
-from bc_policy.policy_config import load_policy_config
+from bc_policy.policy_config import PULLEYS, load_policy_config
 from bc_policy.rollout import (
     PathGenerationError,
     Rollout,
@@ -137,18 +138,26 @@ def test_missing_truncated_and_mismatched_checkpoints_are_refused(trained, tmp_p
         Policy.load(other_format)
     older = rewrite(good, tmp_path / 'older.safetensors', {'version': '1'})
     with pytest.raises(CheckpointError, match="version '1', this bc_policy reads versions "
-                                              "2, 3"):
+                                              "2, 3, 4"):
         Policy.load(older)
-    newer = rewrite(good, tmp_path / 'newer.safetensors', {'version': '4'})
-    with pytest.raises(CheckpointError, match="version '4'"):
+    newer = rewrite(good, tmp_path / 'newer.safetensors', {'version': '5'})
+    with pytest.raises(CheckpointError, match="version '5'"):
         Policy.load(newer)
-    # Version 2 stored no training.keep: such a policy was kept by its validation RMSE.
+    # Version 2 stored no training.keep: such a policy was kept by its validation RMSE;
+    # versions 2 and 3 no data.pulley: they were trained relative to the nominal pulley.
     version_2 = policy.config.to_dict()
-    del version_2['training']['keep']
+    del version_2['training']['keep'], version_2['data']['pulley']
     previous = Policy.load(rewrite(good, tmp_path / 'version_2.safetensors',
                                    {'version': '2', 'config': json.dumps(version_2)}))
     assert previous.config.training.keep == 'best_validation'
+    assert previous.config.data.pulley == 'nominal'
     assert previous.config.model == policy.config.model
+    version_3 = policy.config.to_dict()
+    del version_3['data']['pulley']
+    previous = Policy.load(rewrite(good, tmp_path / 'version_3.safetensors',
+                                   {'version': '3', 'config': json.dumps(version_3)}))
+    assert previous.config.data.pulley == 'nominal'
+    assert previous.config.training == policy.config.training
     config['model']['hidden_layers'] = [64, 64, 64]
     config['rollout']['max_steps'] = -1
     invalid = rewrite(good, tmp_path / 'invalid.safetensors', {'config': json.dumps(config)})
@@ -319,3 +328,33 @@ def test_only_the_progress_state_reproduces_a_swing_that_comes_back(setting):
     print(f'swing RMSE on unseen demonstrations (mm): {errors}')
     assert errors['position_and_progress'] < 2.0
     assert errors['position'] > 5.0
+
+
+def test_states_relative_to_each_measured_pulley_end_on_an_unseen_instances_pulley(setting):
+    """The person seats the belt on the pulley where it really is, millimetres off the
+    model. With each demonstration's measured pulley in its state (`data.pulley:
+    measured`) the policy ends on an unseen instance's pulley; relative to the nominal
+    pulley every instance looks the same, and it ends where they do on average."""
+    rng = np.random.default_rng(11)
+    task = setting['task']
+    training_offsets = [np.append(rng.uniform(-0.003, 0.003, 2), 0.0) for _ in range(13)]
+    unseen_offsets = [np.array([0.0025, 0.0, 0.0]), np.array([0.0, -0.0025, 0.0]),
+                      np.array([-0.002, 0.002, 0.0])]
+    demonstrations = []
+    for index, offset in enumerate(training_offsets + unseen_offsets):
+        instance = dataclasses.replace(task, base_p_goal=task.base_p_goal + offset)
+        start = task.base_p_start + rng.uniform(-0.005, 0.005, 3)
+        demonstrations.append(Demonstration(f'instance_{index}',
+                                            synthetic.offline_path(instance, start),
+                                            base_p_pulley=setting['pulley'] + offset))
+    end_errors = {}
+    for pulley in PULLEYS:
+        config = setting['config'].replace('data', pulley=pulley)
+        policy, _ = train(demonstrations[:12], demonstrations[12:13], setting['pulley'],
+                          config, progress=False)
+        assert policy.summary['pulley'] == pulley
+        end_errors[pulley] = [row['end_error_mm'] for row in
+                              evaluate(policy, demonstrations[13:], setting['pulley'])]
+    print(f'end error on unseen instances (mm): {end_errors}')
+    assert max(end_errors['measured']) < 1.0
+    assert min(end_errors['nominal']) > 1.5

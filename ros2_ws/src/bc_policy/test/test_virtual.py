@@ -81,7 +81,8 @@ def test_pairing_is_seeded_and_does_not_depend_on_the_count():
     for s in range(5):
         path = polynomial_path(3, seed=100 + s, samples=60)
         shifted = ToolPath(path.times, path.base_p_tool + 0.001 * (s + 1), path.base_q_tool)
-        humans.append(Demonstration(f'h{s}', shifted, path))
+        humans.append(Demonstration(f'h{s}', shifted, path,
+                                    base_p_pulley=np.array([0.5, 0.001 * s, 0.1])))
     first = virtual_demonstrations(offline, humans, count=12, seed=7)
     again = virtual_demonstrations(offline, humans, count=20, seed=7)
     other = virtual_demonstrations(offline, humans, count=12, seed=8)
@@ -93,9 +94,12 @@ def test_pairing_is_seeded_and_does_not_depend_on_the_count():
         np.testing.assert_array_equal(a.demonstration.corrected.base_p_tool,
                                       b.demonstration.corrected.base_p_tool)
     # Each virtual path carries the constant correction of the demonstration it drew.
+    # and the pulley its person corrected for.
     for v in first:
         np.testing.assert_allclose(v.demonstration.correction,
                                    0.001 * (v.correction_index + 1), atol=1e-12)
+        np.testing.assert_array_equal(v.demonstration.base_p_pulley,
+                                      [0.5, 0.001 * v.correction_index, 0.1])
 
 
 def test_fit_uses_a_well_conditioned_basis_at_high_degree():

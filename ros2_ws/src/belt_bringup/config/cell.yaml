@@ -56,7 +56,7 @@ recorder:
     topics: [/joint_states, /force_torque_sensor_broadcaster/wrench,
              /hybrid_controller/tool_pose, /hybrid_controller/correction,
              /experiment/reference, /human/wrench, /operator/intended_correction,
-             /sim/belt_state, /clock]
+             /sim/belt_state, /sim/target_pulley, /clock]
 planner:
   ros__parameters: {}
 policy_server:

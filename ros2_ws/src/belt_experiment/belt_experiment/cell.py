@@ -8,7 +8,8 @@ episode, all through the graph: `/hybrid_controller/stop`; the operator's `enabl
 sim's `seed`; the recorder's `output_dir` and `episode.*` metadata; `/sim/reset` (the arm
 back at the start, the belt looped on the large pulley and held); 0.6 s of sim time for
 the controller's wrench tare; `/recorder/start`; the reference (an offline path, or the
-policy server's path for the nominal target pulley) published latched on
+policy server's path for the target pulley: the nominal one, or with `goal: measured` the
+instance's as `/sim/target_pulley` reports it after a reset of its own) published latched on
 `/experiment/reference`, stamped to start START_DELAY after the reset; the sim's release
 scheduled at its end plus `settle_before_release`, and its hold `settle_after_release`
 later (all on sim time, so an episode is the same whatever the client's latency);
@@ -61,6 +62,7 @@ class EpisodeSpec:
     path_index: int         # offline path of the batch (the reference, or the policy's start)
     operator: bool          # the simulated operator corrects while the path is followed
     policy: str | None = None  # the checkpoint the policy server serves the reference from
+    goal: str = 'nominal'   # the policy's goal: the 'nominal' target pulley or the 'measured'
 
 
 class Cell:
@@ -119,6 +121,13 @@ class Cell:
             self._offline_paths[bag] = read_offline_paths(bag)
         return self._offline_paths[bag][index]
 
+    def measure_pulley(self, seed: int) -> np.ndarray:
+        """The target pulley's pose (base frame) on the instance of truth `seed`, as the
+        cell measures it: the sim reset onto that instance, then its `/sim/target_pulley`."""
+        self.client.set_parameters('sim', {'seed': seed})
+        reset = self.client.trigger_json('/sim/reset')
+        return self.client.measured_pulley(reset['sim_time_s'], self.timing.service_timeout)
+
     def _reference(self, spec: EpisodeSpec, offline_bag: Path, base_T_pulley,
                    base_T_start, base_frame: str):
         """The path the controller follows in this episode (pose stamps from 0 s), or None
@@ -126,6 +135,8 @@ class Cell:
         if spec.policy is None:
             path = self._offline_path(offline_bag, spec.path_index)
             return path_message(path.matrices(), path.times, base_frame, 0), None
+        if spec.goal == 'measured':
+            base_T_pulley = self.measure_pulley(spec.seed)
         request = GetPlan.Request()
         request.start.header.frame_id = request.goal.header.frame_id = base_frame
         request.start.pose = matrix_to_pose(base_T_start)  # where every episode starts

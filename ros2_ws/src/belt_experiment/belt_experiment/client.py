@@ -13,6 +13,7 @@ import json
 import time
 from typing import Callable
 
+import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Path as PathMessage
@@ -20,11 +21,12 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from belt_common.messages import pose_times, time_to_nanoseconds
+from belt_common.messages import pose_times, pose_to_matrix, time_to_nanoseconds
 from belt_common.qos import LATCHED_QOS, NEWEST_DELIVERED_QOS, STATE_SUBSCRIBER_QOS
 from belt_common.service_calls import ServiceCallError, call_service, get_parameters, set_parameters
 
 REFERENCE_TOPIC = '/experiment/reference'
+TARGET_PULLEY_TOPIC = '/sim/target_pulley'
 CORRECTION_TOPIC = '/hybrid_controller/correction'
 TOOL_POSE_TOPIC = '/hybrid_controller/tool_pose'
 
@@ -85,6 +87,23 @@ class ExperimentClient(Node):
                             'hybrid_controller publishing its tool pose')
         finally:
             self.destroy_subscription(subscription)
+
+    def measured_pulley(self, reset_s: float, timeout: float) -> np.ndarray:
+        """The target pulley's pose (4x4, base frame) as the cell measured it after the
+        reset at sim time `reset_s` (the measurement is stamped with its reset's time)."""
+        # Within a microsecond: the reset's time comes as float seconds; an earlier reset's
+        # is at least a sim step (2 ms) before.
+        after_ns = int(round(reset_s * 1e9)) - 1000
+        heard: list[PoseStamped] = []
+        subscription = self.create_subscription(PoseStamped, TARGET_PULLEY_TOPIC,
+                                                heard.append, LATCHED_QOS)
+        try:
+            self.spin_until(lambda: any(time_to_nanoseconds(m.header.stamp) >= after_ns
+                                        for m in heard), timeout,
+                            f'{TARGET_PULLEY_TOPIC} after the reset at {reset_s:.3f} s')
+        finally:
+            self.destroy_subscription(subscription)
+        return pose_to_matrix(heard[-1].pose)
 
     # --- services --------------------------------------------------------------------------
     def call(self, service_type, name: str, request, timeout: float | None = None,

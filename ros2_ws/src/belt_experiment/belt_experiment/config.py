@@ -10,6 +10,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from bc_policy.policy_config import PULLEYS
 from belt_description.config import ConfigError, ConfigReader, load_yaml
 from belt_description.paths import share_file
 
@@ -52,6 +53,7 @@ class ExperimentConfig:
     episode: EpisodeTiming
     cell_parameters: Path | None  # the cell's parameter file; None: belt_bringup's cell.yaml
     training_demonstrations: str  # which demonstrations the policies learn from
+    training_pulley: str          # bc_policy data.pulley, and so the served paths' goal
 
 
 def default_config_path() -> Path:
@@ -106,11 +108,13 @@ def load_experiment_config(path: Path | str | None = None) -> ExperimentConfig:
     training_reader = reader.section('training')
     training_demonstrations = training_reader.string('demonstrations',
                                                      choices=TRAINING_DEMONSTRATIONS)
+    training_pulley = training_reader.string('pulley', choices=PULLEYS)
     training_reader.finish()
     config = ExperimentConfig(path=path, output_dir=Path(reader.string('output_dir')),
                               seeds=seeds, sizes=sizes, episode=episode,
                               cell_parameters=cell_parameters,
-                              training_demonstrations=training_demonstrations)
+                              training_demonstrations=training_demonstrations,
+                              training_pulley=training_pulley)
     reader.finish()
     return config
 

@@ -17,11 +17,12 @@ stages, completed episodes, so a failed or interrupted run resumes where it stop
    pushing; `recorder` records each episode; the sim releases the belt and evaluates.
 4. `train`: the demonstrations that succeeded (`training.demonstrations`) are exported
    (`demo_recorder.dataset`) and three policies trained (`bc_policy.train`): on them alone,
-   on virtual + them, and on virtual + them with the paper's state only.
+   on virtual + them, and on virtual + them with the paper's state only; their states
+   relative to each demonstration's measured target pulley (`training.pulley`).
 5. `evaluate`: every held-out instance (truth seeds `--held-out-seed` .. + `--held-out`,
    by default the config's) under five conditions: the offline path alone, the offline path
    corrected by the operator, and the paths of the three policies (served by
-   `policy_server`).
+   `policy_server`, the goal each instance's measured target pulley).
 6. `report`: `summary.json` and `report.html` (belt_experiment.report).
 
 `--from-run DIR` takes stages 1-4 from the run in DIR (its policies, its demonstrations) and
@@ -235,7 +236,8 @@ class Experiment:
                 'demonstrations')
             config = policy_config.replace('virtual', count=virtual,
                                            seed=self.config.seeds.training)
-            config = config.replace('model', state=spec.state)
+            config = config.replace('model', state=spec.state).replace(
+                'data', pulley=self.config.training_pulley)
             outcome = train_policy([dataset], others if virtual else [],
                                    directory / f'{name}.safetensors', config)
             (directory / f'{name}_train.json').write_text(json.dumps(outcome.report, indent=2))
@@ -244,6 +246,7 @@ class Experiment:
                 f'({outcome.train_seconds:.1f} s)')
             artefacts['policies'][name] = {
                 'checkpoint': str(outcome.checkpoint), 'state': spec.state,
+                'pulley': self.config.training_pulley,
                 'human_demonstrations': len(chosen), 'virtual_demonstrations': outcome.virtual,
                 'trained_on': [episode_of[n] for n in outcome.trained_on],
                 'validated_on': [episode_of[n] for n in outcome.validated_on],
@@ -259,7 +262,9 @@ class Experiment:
         specs = [EpisodeSpec(self.held_out.episode_id(seed, condition), condition, seed,
                              index, operator=condition == 'human',
                              policy=policies[condition]['checkpoint']
-                             if condition in policies else None)
+                             if condition in policies else None,
+                             # A run from before the measured pulley: its policies' nominal.
+                             goal=policies.get(condition, {}).get('pulley', 'nominal'))
                  for condition in CONDITIONS
                  for index, seed in enumerate(self.held_out.seeds)]
         self.episodes('evaluate', specs)

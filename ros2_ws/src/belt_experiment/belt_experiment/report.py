@@ -178,7 +178,9 @@ def _html(summary: dict, run_dir: Path) -> str:
     correction_rows = [[html.escape(labels[key]), str(values['episodes']),
                         _number(values['rms_mm_mean']), _number(values['largest_mm'])]
                        for key, values in summary['corrections'].items()]
+    pulleys = {'measured': 'measured, each instance\'s', 'nominal': 'nominal (modelled)'}
     policy_rows = [[html.escape(name), html.escape(policy['state']),
+                    pulleys[policy.get('pulley', 'nominal')],
                     str(policy['human_demonstrations']), str(policy['virtual_demonstrations']),
                     _number(policy['validation_rmse_mm']),
                     html.escape(', '.join(policy['trained_on']))]
@@ -221,11 +223,13 @@ is seated on both pulleys, released, and its tension stayed below the limit thro
 {summary['force_band_n'][1]:.0f} N; tension limit of a success: {summary['tension_limit_n']:.0f}
 N.</p>
 <h2>Policies</h2>
-{_table(['policy', 'state', 'human demonstrations', 'virtual demonstrations',
+{_table(['policy', 'state', 'target pulley', 'human demonstrations', 'virtual demonstrations',
          'validation RMSE of the kept network (mm)', 'trained on'], policy_rows)}
 <p class="note">The policies learn from {'every demonstration' if
 summary['training_demonstrations'] == 'all' else 'the demonstrations that succeeded'}:
-{html.escape(summary['training_note'])}.</p>
+{html.escape(summary['training_note'])}. Their state is the tool's position relative to the
+target pulley: as measured in each demonstration and given as the goal of each served path
+(the pulley's real place), or the task board's modelled one for all.</p>
 <h2>Executed paths against the same instance's human-corrected path</h2>
 {_table(['paths', 'instances', 'RMSE (mm)', 'DTW per point (mm)', 'Fréchet (mm)'],
         metric_rows)}

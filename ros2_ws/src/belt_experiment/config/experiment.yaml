@@ -25,6 +25,9 @@ sizes:
 training:
   demonstrations: successful   # the policies learn from the demonstrations that seated the
                                # belt (`all`: from every one); with fewer than 2 successes, all
+  pulley: measured             # states relative to the target pulley each demonstration measured,
+                               # and each held-out instance's measured pulley as the goal of its
+                               # served path (`nominal`: the modelled pulley for all, as the planner)
 episode:
   settle_before_release: 1.0   # s after the reference ends, still holding the belt
   settle_after_release: 1.0    # s after letting go, before the sim evaluates the belt

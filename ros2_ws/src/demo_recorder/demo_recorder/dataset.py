@@ -12,7 +12,9 @@ resampling rule, explicitly:
    per component; orientations are slerped (shortest arc, scipy `Slerp`).
 4. `offline_position` = `tool_position - correction` on the grid: the reference the
    controller was tracking, i.e. the offline path in time with the corrected one.
-   `planned_path_*` is the geometry of the episode's last `/planner/path` (not resampled).
+   `planned_path_*` is the geometry of the episode's last `/planner/path` and
+   `target_pulley_position` the position of its last `/sim/target_pulley` (the target
+   pulley as measured in the cell; not resampled).
 
 All positions are in the robot base frame (`base_link`), metres; wrenches N and N m.
 """
@@ -42,6 +44,7 @@ STREAMS = {
     'joint_states': ('/joint_states', 'sensor_msgs/msg/JointState'),
 }
 PLANNED_PATH = ('/planner/path', 'nav_msgs/msg/Path')
+TARGET_PULLEY = ('/sim/target_pulley', 'geometry_msgs/msg/PoseStamped')
 
 _typestore = get_typestore(Stores.ROS2_JAZZY)
 
@@ -132,16 +135,39 @@ def _slerp(times: np.ndarray, quaternions_xyzw: np.ndarray, grid: np.ndarray) ->
     return Slerp(times, Rotation.from_quat(quaternions_xyzw))(grid).as_quat()
 
 
-def planned_path(bag: Bag) -> tuple[np.ndarray, np.ndarray] | None:
-    """(positions (M,3), orientations xyzw (M,4)) of the last /planner/path, if any."""
-    topic, expected_type = PLANNED_PATH
+def last_message(bag: Bag, topic: str, expected_type: str):
+    """The bag's last message on `topic`, decoded; None if it has none."""
     messages = [m for m in bag.messages if m.topic == topic]
     if not messages:
         return None
     if bag.topics[topic].msgtype != expected_type:
         raise DatasetError(f'bag {bag.mcap_path}: topic {topic} has type '
                            f'{bag.topics[topic].msgtype}, expected {expected_type}')
-    path = _typestore.deserialize_cdr(messages[-1].data, expected_type)
+    try:
+        return _typestore.deserialize_cdr(messages[-1].data, expected_type)
+    except Exception as error:  # noqa: BLE001 - corrupt CDR raises anything
+        raise DatasetError(f'bag {bag.mcap_path}: the last {topic} message does not decode '
+                           f'as {expected_type}: {error}') from None
+
+
+def target_pulley_position(bag: Bag) -> np.ndarray | None:
+    """(3,) m, base frame: the target pulley's position of the last /sim/target_pulley."""
+    message = last_message(bag, *TARGET_PULLEY)
+    if message is None:
+        return None
+    p = message.pose.position
+    position = np.array([p.x, p.y, p.z])
+    if not np.all(np.isfinite(position)):
+        raise DatasetError(f'bag {bag.mcap_path}: {TARGET_PULLEY[0]} holds NaN or infinite '
+                           'values')
+    return position
+
+
+def planned_path(bag: Bag) -> tuple[np.ndarray, np.ndarray] | None:
+    """(positions (M,3), orientations xyzw (M,4)) of the last /planner/path, if any."""
+    path = last_message(bag, *PLANNED_PATH)
+    if path is None:
+        return None
     positions = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                           for p in path.poses]).reshape(-1, 3)
     orientations = np.array([[p.pose.orientation.x, p.pose.orientation.y,
@@ -184,6 +210,9 @@ def episode_arrays(bag: Bag, rate_hz: float = DEFAULT_RATE_HZ) -> tuple[dict, di
     path = planned_path(bag)
     if path is not None:
         arrays['planned_path_position'], arrays['planned_path_orientation'] = path
+    pulley = target_pulley_position(bag)
+    if pulley is not None:
+        arrays['target_pulley_position'] = pulley
     entry = {
         'samples': count, 'rate_hz': rate_hz, 'duration_s': float(grid[-1] - grid[0]),
         't0_ns': start_ns, 'arrays': sorted(arrays),

@@ -27,6 +27,7 @@ QOS = qos_profiles_yaml([QoSProfile(
     liveliness_lease_duration=Duration(nanoseconds=2 ** 63 - 1))])
 LATCHED_QOS = QOS.replace('durability: volatile', 'durability: transient_local')
 START_NS = 1_700_000_000_000_000_000
+TARGET_PULLEY = (0.9, -0.1, 0.05)  # m, base_link: the measured target pulley of every episode
 
 
 def serialize(message, msgtype: str) -> bytes:
@@ -53,7 +54,8 @@ def tool_yaw(t: float) -> float:
 def write_episode(path: Path, *, seconds: float = 2.0, rate: float = 500.0,
                   custom: dict | None = None, flush_every: int = 0) -> BagWriter | None:
     """An episode bag with tool pose, correction, wrench, joint states at `rate` (the
-    correction and wrench streams offset by half a period), a latched plan, and /clock."""
+    correction and wrench streams offset by half a period), a latched plan and target
+    pulley, and /clock."""
     writer = BagWriter(path, custom_metadata=custom or {'episode.operator': 'scripted'})
     writer.add_metadata('episode', {'episode.path_id': '3', 'episode.seed': '42'})
     writer.add_topic('/planner/path', 'nav_msgs/msg/Path', LATCHED_QOS)
@@ -69,6 +71,12 @@ def write_episode(path: Path, *, seconds: float = 2.0, rate: float = 500.0,
             0.0, 0.0, 0.0, 1.0))) for s in (0.0, 1.0, 2.0)]
     writer.write('/planner/path', START_NS - 1000,
                  serialize(T['nav_msgs/msg/Path'](header(START_NS), poses), 'nav_msgs/msg/Path'))
+    writer.add_topic('/sim/target_pulley', 'geometry_msgs/msg/PoseStamped', LATCHED_QOS)
+    pulley = T['geometry_msgs/msg/Pose'](T['geometry_msgs/msg/Point'](*TARGET_PULLEY),
+                                         T['geometry_msgs/msg/Quaternion'](0.0, 0.0, 0.0, 1.0))
+    writer.write('/sim/target_pulley', START_NS - 500, serialize(
+        T['geometry_msgs/msg/PoseStamped'](header(START_NS), pulley),
+        'geometry_msgs/msg/PoseStamped'))
     period_ns = int(1e9 / rate)
     for k in range(int(seconds * rate)):
         stamp = START_NS + k * period_ns

@@ -13,14 +13,16 @@ from demo_recorder.recover_bag import main as recover_main
 from demo_recorder.recovery import recover_bag
 
 PER_TOPIC = 1000  # 2 s at 500 Hz
+LATCHED = 2  # the plan and the target pulley, once each
+MESSAGES = 5 * PER_TOPIC + LATCHED
 
 
 def test_an_intact_bag_reads_completely_in_log_time_order(episode_bag):
     bag = read_bag(episode_bag)
     assert not bag.problems and not bag.notes and bag.footer_found
-    assert bag.message_count == 5 * PER_TOPIC + 1
+    assert bag.message_count == MESSAGES
     assert {t: info.message_count for t, info in bag.topics.items()} == {
-        '/planner/path': 1, '/hybrid_controller/tool_pose': PER_TOPIC,
+        '/planner/path': 1, '/sim/target_pulley': 1, '/hybrid_controller/tool_pose': PER_TOPIC,
         '/hybrid_controller/correction': PER_TOPIC,
         '/force_torque_sensor_broadcaster/wrench': PER_TOPIC, '/joint_states': PER_TOPIC,
         '/clock': PER_TOPIC}
@@ -33,11 +35,11 @@ def test_an_intact_bag_reads_completely_in_log_time_order(episode_bag):
 def test_missing_metadata_yaml_reads_the_bare_mcap(episode_bag):
     (episode_bag / 'metadata.yaml').unlink()
     bag = read_bag(episode_bag)
-    assert bag.message_count == 5 * PER_TOPIC + 1 and not bag.problems
+    assert bag.message_count == MESSAGES and not bag.problems
     assert 'no metadata.yaml' in bag.notes[0] and 'episode_a_0.mcap' in bag.notes[0]
     # The episode metadata survive in the MCAP's own records.
     assert bag.custom_data()['episode.operator'] == 'scripted'
-    assert read_bag(episode_bag / 'episode_a_0.mcap').message_count == 5 * PER_TOPIC + 1
+    assert read_bag(episode_bag / 'episode_a_0.mcap').message_count == MESSAGES
 
 
 @pytest.mark.parametrize('fraction', [0.3, 0.6, 0.95])
@@ -51,7 +53,7 @@ def test_a_truncated_bag_is_refused_naming_the_file_and_the_salvage(episode_bag,
     assert str(mcap) in text and 'Salvageable' in text and 'recover_bag' in text
     salvaged = read_bag(episode_bag, allow_damaged=True)
     assert salvaged.damaged and salvaged.readable_bytes <= len(data) * fraction
-    assert salvaged.message_count <= 5 * PER_TOPIC + 1
+    assert salvaged.message_count <= MESSAGES
 
 
 def test_a_corrupt_chunk_is_skipped_and_reported(tmp_path):
@@ -90,7 +92,7 @@ def test_counts_disagreeing_with_metadata_yaml_are_damage(episode_bag):
     information = yaml.safe_load(metadata.read_text())
     information['rosbag2_bagfile_information']['message_count'] += 5
     metadata.write_text(yaml.safe_dump(information))
-    with pytest.raises(BagReadError, match='lists 5006 messages'):
+    with pytest.raises(BagReadError, match=f'lists {MESSAGES + 5} messages'):
         read_bag(episode_bag)
 
 
@@ -107,18 +109,18 @@ def test_an_interrupted_bag_recovers_up_to_its_last_flushed_chunk(tmp_path):
         read_bag(crashed)
 
     report = recover_bag(crashed)
-    assert report.messages == 5 * PER_TOPIC + 1  # every message was in a flushed chunk
+    assert report.messages == MESSAGES  # every message was in a flushed chunk
     assert report.original == crashed / 'copy_0.mcap.interrupted'
     assert report.original.is_file()  # the damaged file is kept
     bag = read_bag(crashed)
-    assert not bag.problems and bag.message_count == 5 * PER_TOPIC + 1
+    assert not bag.problems and bag.message_count == MESSAGES
     custom = bag.custom_data()
     assert custom['episode.recovered'] == 'true' and custom['episode.outcome'] == 'interrupted'
     # The episode record written at the start survives; the custom_data given to the
     # writer would only have been written at close.
     assert custom['episode.path_id'] == '3' and custom['episode.seed'] == '42'
     with Reader(crashed) as reader:  # an independent reader agrees
-        assert reader.message_count == 5 * PER_TOPIC + 1
+        assert reader.message_count == MESSAGES
     assert recover_bag(crashed).original is None  # intact now: nothing more to do
 
 
@@ -132,7 +134,7 @@ def test_recover_bag_command_reports_and_fails_clearly(tmp_path, capsys):
     assert recover_main([str(path)]) == 0
     assert 'recovered' in capsys.readouterr().out
     recovered = read_bag(path)
-    assert 0 < recovered.message_count < 5 * 2000 + 1
+    assert 0 < recovered.message_count < 5 * 2000 + LATCHED
     (tmp_path / 'junk.mcap').write_bytes(b'\x89MCAP0\r\n')
     assert recover_main([str(tmp_path / 'junk.mcap')]) == 1
     assert 'nothing to recover' in capsys.readouterr().err

@@ -9,6 +9,7 @@ from episode_bags import (
     LATCHED_QOS,
     QOS,
     START_NS,
+    TARGET_PULLEY,
     T,
     correction,
     serialize,
@@ -47,6 +48,7 @@ def test_episode_arrays_are_aligned_on_the_overlap_grid(episode_bag):
     assert entry['joint_names'] == ['b', 'a']
     assert arrays['planned_path_position'].shape == (3, 3)
     assert np.allclose(arrays['planned_path_position'][1], tool_position(1.0))
+    np.testing.assert_array_equal(arrays['target_pulley_position'], TARGET_PULLEY)
     assert 'human_wrench' not in arrays and 'human_wrench' not in entry['streams']
     assert entry['streams']['tool_pose']['time_source'] == 'header.stamp'
     assert entry['streams']['tool_pose']['max_gap_s'] == pytest.approx(0.002)
@@ -102,7 +104,7 @@ def test_playback_plan_selects_topics_offsets_and_scales_time(episode_bag):
     everything = plan_playback(bag, topics=None, start_offset=0.0, rate=1.0,
                                publish_clock=True)
     assert '/clock' not in {m.topic for m in everything.messages}  # the player's own clock
-    assert len(everything.messages) == 4 * 1000 + 1
+    assert len(everything.messages) == 4 * 1000 + 2  # and the latched plan and pulley
     with pytest.raises(ValueError, match=r"no topic \['/nope'\]"):
         plan_playback(bag, topics=['/nope'], start_offset=0, rate=1, publish_clock=False)
     with pytest.raises(ValueError, match='past the end'):

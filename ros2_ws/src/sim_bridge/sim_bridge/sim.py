@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseArray, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -38,7 +38,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from belt_common.answering_node import AnsweringNode
-from belt_common.messages import matrix_to_pose
+from belt_common.messages import matrix_to_pose, time_message
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
@@ -57,6 +57,9 @@ HANDLE_WRENCH_TOPIC = '/handle/wrench'
 BELT_STATE_TOPIC = '/sim/belt_state'
 BELT_MARKERS_TOPIC = '/sim/belt_markers'
 PULLEY_POSES_TOPIC = '/sim/pulley_poses'
+# The target pulley where it really is, as a cell's measurement of it would report it (a
+# touch probe, a camera): what a policy's goal is, and what demonstrations record.
+TARGET_PULLEY_TOPIC = '/sim/target_pulley'
 TRUTH_TOPIC = '/sim/truth'
 PUBLISHER_CHECK_PERIOD = 250  # steps between looks for a controller on the command topic
 NO_CONTROLLER_WAIT = 1.0      # s a reset waits for a first command with no controller around
@@ -102,6 +105,8 @@ class SimNode(AnsweringNode):
         self.pulley_publisher = self.create_publisher(PoseArray, PULLEY_POSES_TOPIC,
                                                       LATCHED_QOS)
         self.truth_publisher = self.create_publisher(String, TRUTH_TOPIC, LATCHED_QOS)
+        self.target_pulley_publisher = self.create_publisher(PoseStamped, TARGET_PULLEY_TOPIC,
+                                                             LATCHED_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
@@ -435,6 +440,7 @@ class SimNode(AnsweringNode):
         with self._world_lock:
             truth = self.world.truth.to_dict()
             poses = self.world.pulley_poses()
+            reset_ns = self._reset_ns
         truth['pulley_order'] = list(poses)
         self.truth_publisher.publish(String(data=json.dumps(truth)))
         message = PoseArray()
@@ -442,6 +448,12 @@ class SimNode(AnsweringNode):
         message.header.stamp = self.get_clock().now().to_msg()
         message.poses = [matrix_to_pose(pose) for pose in poses.values()]
         self.pulley_publisher.publish(message)
+        # Stamped with the reset's sim time: a client knows the measurement is this episode's.
+        target = PoseStamped()
+        target.header.frame_id = self.world.robot_config.base_frame
+        target.header.stamp = time_message(reset_ns)
+        target.pose = matrix_to_pose(poses[self.world.board.target])
+        self.target_pulley_publisher.publish(target)
 
     def _publish_diagnostics(self) -> None:
         now, steps = time.monotonic(), self._total_steps
