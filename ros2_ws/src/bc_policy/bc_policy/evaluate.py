@@ -2,7 +2,8 @@
 
     evaluate --policy policy.safetensors --dataset held_out_dataset/ [--json metrics.json]
 
-Rolls the policy out from each demonstration's start and compares the path with the
+Rolls the policy out from each demonstration's start (towards the pulley the demonstration
+measured, for a policy trained with `data.pulley: measured`) and compares the path with the
 demonstration after arc-length resampling: RMSE, DTW (per point) and discrete Frechet in
 mm, the end-point error in mm and the final orientation error in degrees.
 """

@@ -7,9 +7,10 @@
 Human demonstrations come from demo_recorder dataset exports (`--dataset`, repeatable);
 offline paths for the virtual demonstrations from belt_planner batch bags
 (`--offline-bag`, repeatable) and from the training demonstrations' own offline
-references. The target pulley is the task board's (belt_description config). Prints the
-fit degrees, the training summary and the validation metrics; `--report` writes them
-as JSON.
+references. The states are relative to each demonstration's measured target pulley (its
+`target_pulley_position`; `data.pulley: nominal`, or a demonstration without one: the task
+board's, belt_description config). Prints the fit degrees, the training summary and the
+validation metrics; `--report` writes them as JSON.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from belt_description.task_board import load_task_board
 
 
 def target_pulley_position() -> np.ndarray:
+    """The task board's (nominal) target pulley, base frame."""
     board = load_task_board()
     return board.base_T_pulley(board.target)[:3, 3]
 
