@@ -72,6 +72,14 @@ def time_to_nanoseconds(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def seconds_to_nanoseconds(seconds: float) -> int:
+    """A time given in float seconds (a parameter, a service's answer) as the integer ns
+    stamps and sim steps are counted in. Compare times there: a client's sum of float
+    seconds can lie an ulp above the stamp of the very step it names (256.02200000000005 s
+    against the step at 256022000000 ns), and a wait for that step then never ends."""
+    return int(round(seconds * 1e9))
+
+
 def pose_times(path: Path) -> np.ndarray:
     """The times (s) of a path's poses from its first. Subtracted in exact integer ns
     first: in float seconds a wall-clock stamp (1.8e9 s) keeps only about 0.24 us, and the

@@ -1,8 +1,9 @@
-"""Path messages keep their poses' times exactly, whatever clock stamped them."""
+"""Path messages keep their poses' times exactly, whatever clock stamped them; times in
+float seconds compare with stamps in ns."""
 
 import numpy as np
 
-from belt_common.messages import path_message, pose_times
+from belt_common.messages import path_message, pose_times, seconds_to_nanoseconds
 
 WALL_CLOCK_NS = 1_797_726_143_035_581_088  # a wall-clock stamp of 2026 (1.8e9 s)
 
@@ -19,3 +20,15 @@ def test_pose_times_are_the_same_whatever_the_paths_absolute_stamp():
     stamps = WALL_CLOCK_NS * 1e-9 + times
     assert np.max(np.abs((stamps - stamps[0]) - times)) > 1e-8
     assert len(pose_times(path_message(poses[:0], times[:0], 'base_link', 0))) == 0
+
+
+def test_a_hold_time_summed_in_float_seconds_is_reached_at_its_step_in_ns():
+    """The experiment's episode of 2026-12-20 that waited 180 s for a sim that had stopped:
+    the hold time the client summed (reset + 2 s + release + settle) lies an ulp above the
+    step the sim holds at, so in float seconds that step's /clock never reaches it."""
+    reset_s = 122320 * 0.002                 # the sim's reset time, as its answer gives it
+    hold_s = reset_s + 2.0 + 8.382 + 1.0     # as the cell schedules it
+    step_ns = 256_022_000_000                # the sim holds at the first step at or after it
+    assert seconds_to_nanoseconds(hold_s) == step_ns
+    assert step_ns * 1e-9 < hold_s           # the old comparison: waits for ever
+    assert step_ns >= seconds_to_nanoseconds(hold_s)

@@ -21,7 +21,12 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from belt_common.messages import pose_times, pose_to_matrix, time_to_nanoseconds
+from belt_common.messages import (
+    pose_times,
+    pose_to_matrix,
+    seconds_to_nanoseconds,
+    time_to_nanoseconds,
+)
 from belt_common.qos import LATCHED_QOS, NEWEST_DELIVERED_QOS, STATE_SUBSCRIBER_QOS
 from belt_common.service_calls import ServiceCallError, call_service, get_parameters, set_parameters
 
@@ -41,7 +46,7 @@ class ExperimentClient(Node):
         super().__init__('experiment')
         self.check_graph = check_graph
         self.service_timeout = service_timeout
-        self.sim_time: float | None = None
+        self.sim_time_ns: int | None = None  # of the newest /clock
         self.reference_publisher = self.create_publisher(PathMessage, REFERENCE_TOPIC,
                                                          LATCHED_QOS)
         # Delivered, not best effort: the sim stops publishing at `schedule.hold_at`, so the
@@ -55,7 +60,7 @@ class ExperimentClient(Node):
         self._service_clients: dict[str, object] = {}
 
     def _on_clock(self, message: Clock) -> None:
-        self.sim_time = time_to_nanoseconds(message.clock) * 1e-9
+        self.sim_time_ns = time_to_nanoseconds(message.clock)
 
     # --- waiting ---------------------------------------------------------------------------
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
@@ -69,12 +74,15 @@ class ExperimentClient(Node):
             rclpy.spin_once(self, timeout_sec=0.02)
 
     def wait_sim_time(self, sim_time: float, timeout: float, what: str) -> None:
-        self.spin_until(lambda: self.sim_time is not None and self.sim_time >= sim_time,
+        """Until /clock reaches `sim_time` (s), compared in ns as the sim counts its steps
+        (belt_common.messages.seconds_to_nanoseconds says why)."""
+        target_ns = seconds_to_nanoseconds(sim_time)
+        self.spin_until(lambda: self.sim_time_ns is not None and self.sim_time_ns >= target_ns,
                         timeout, what)
 
     def sim_now(self, timeout: float = 30.0) -> float:
-        self.spin_until(lambda: self.sim_time is not None, timeout, 'waiting for /clock')
-        return self.sim_time
+        self.spin_until(lambda: self.sim_time_ns is not None, timeout, 'waiting for /clock')
+        return self.sim_time_ns * 1e-9
 
     def wait_tool_pose(self, timeout: float) -> None:
         """Until the controller publishes its tool pose (every cycle): it is up and hears
@@ -93,7 +101,7 @@ class ExperimentClient(Node):
         reset at sim time `reset_s` (the measurement is stamped with its reset's time)."""
         # Within a microsecond: the reset's time comes as float seconds; an earlier reset's
         # is at least a sim step (2 ms) before.
-        after_ns = int(round(reset_s * 1e9)) - 1000
+        after_ns = seconds_to_nanoseconds(reset_s) - 1000
         heard: list[PoseStamped] = []
         subscription = self.create_subscription(PoseStamped, TARGET_PULLEY_TOPIC,
                                                 heard.append, LATCHED_QOS)

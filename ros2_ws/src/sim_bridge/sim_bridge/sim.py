@@ -38,7 +38,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from belt_common.answering_node import AnsweringNode
-from belt_common.messages import matrix_to_pose, time_message
+from belt_common.messages import matrix_to_pose, seconds_to_nanoseconds, time_message
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
@@ -64,10 +64,6 @@ TRUTH_TOPIC = '/sim/truth'
 PUBLISHER_CHECK_PERIOD = 250  # steps between looks for a controller on the command topic
 NO_CONTROLLER_WAIT = 1.0      # s a reset waits for a first command with no controller around
 REOFFER_AFTER = 1.0           # s without a first command after which the reset state goes again
-
-
-def _nanoseconds(seconds: float) -> int:
-    return int(round(seconds * 1e9))
 
 
 def _stamp(seconds: float):
@@ -213,7 +209,7 @@ class SimNode(AnsweringNode):
             return
         if self.time_mode == 'fast':
             due = (message.header.stamp.sec * 10 ** 9 + message.header.stamp.nanosec
-                   + _nanoseconds(self.parameters.config.human_delay))
+                   + seconds_to_nanoseconds(self.parameters.config.human_delay))
         else:  # stamped on another clock: due at once
             due = self._total_steps * self._step_ns
         if self._pushes.add(due, rotation @ force, rotation @ torque):
@@ -403,14 +399,14 @@ class SimNode(AnsweringNode):
         if command is not None:
             self.world.command(command)
             self._stats['commands_applied'] += 1
-        push = self._pushes.due(after, _nanoseconds(config.human_wrench_timeout))
+        push = self._pushes.due(after, seconds_to_nanoseconds(config.human_wrench_timeout))
         self.world.set_external_wrench(*(push or (np.zeros(3), np.zeros(3))))
-        if max(before, self._reset_ns) < _nanoseconds(config.release_at) <= after:
+        if max(before, self._reset_ns) < seconds_to_nanoseconds(config.release_at) <= after:
             self.world.release()
 
     def _held_by_schedule(self) -> bool:
         """Whether the sim has reached `schedule.hold_at` (after the last reset)."""
-        hold_at = _nanoseconds(self.parameters.config.hold_at)
+        hold_at = seconds_to_nanoseconds(self.parameters.config.hold_at)
         with self._world_lock:
             return (self._reset_ns < hold_at and not self._hold_for_command
                     and self._total_steps * self._step_ns >= hold_at)
