@@ -57,10 +57,18 @@ class ExperimentClient(Node):
         # for: a callback for each kept a tenth of a core of a cell busy.
         self._correction_subscription = None
         self.corrections: list[Vector3Stamped] = []  # since the last reference published
+        # One message a reset, so heard all along: subscribing for each episode waited for
+        # discovery every time (policy episodes took 2-8 s longer).
+        self.target_pulley: PoseStamped | None = None  # the newest
+        self.create_subscription(PoseStamped, TARGET_PULLEY_TOPIC, self._on_target_pulley,
+                                 LATCHED_QOS)
         self._service_clients: dict[str, object] = {}
 
     def _on_clock(self, message: Clock) -> None:
         self.sim_time_ns = time_to_nanoseconds(message.clock)
+
+    def _on_target_pulley(self, message: PoseStamped) -> None:
+        self.target_pulley = message
 
     # --- waiting ---------------------------------------------------------------------------
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
@@ -102,16 +110,10 @@ class ExperimentClient(Node):
         # Within a microsecond: the reset's time comes as float seconds; an earlier reset's
         # is at least a sim step (2 ms) before.
         after_ns = seconds_to_nanoseconds(reset_s) - 1000
-        heard: list[PoseStamped] = []
-        subscription = self.create_subscription(PoseStamped, TARGET_PULLEY_TOPIC,
-                                                heard.append, LATCHED_QOS)
-        try:
-            self.spin_until(lambda: any(time_to_nanoseconds(m.header.stamp) >= after_ns
-                                        for m in heard), timeout,
-                            f'{TARGET_PULLEY_TOPIC} after the reset at {reset_s:.3f} s')
-        finally:
-            self.destroy_subscription(subscription)
-        return pose_to_matrix(heard[-1].pose)
+        self.spin_until(lambda: self.target_pulley is not None and time_to_nanoseconds(
+            self.target_pulley.header.stamp) >= after_ns, timeout,
+            f'{TARGET_PULLEY_TOPIC} after the reset at {reset_s:.3f} s')
+        return pose_to_matrix(self.target_pulley.pose)
 
     # --- services --------------------------------------------------------------------------
     def call(self, service_type, name: str, request, timeout: float | None = None,
