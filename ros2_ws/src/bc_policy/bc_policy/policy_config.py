@@ -15,7 +15,6 @@ from bc_policy.virtual import FitSettings
 from belt_description.config import ConfigReader, load_yaml
 from belt_description.paths import share_file
 
-
 # The pulley a demonstration's states are relative to. `measured`: the target pulley as
 # measured in the cell while it was recorded (the dataset's `target_pulley_position`; the
 # nominal one for a demonstration without it), and a served path's goal is then the
