@@ -57,8 +57,7 @@ class ExperimentClient(Node):
         # for: a callback for each kept a tenth of a core of a cell busy.
         self._correction_subscription = None
         self.corrections: list[Vector3Stamped] = []  # since the last reference published
-        # One message a reset, so heard all along: subscribing for each episode waited for
-        # discovery every time (policy episodes took 2-8 s longer).
+        # One message a reset, so heard all along (no subscription to discover per episode).
         self.target_pulley: PoseStamped | None = None  # the newest
         self.create_subscription(PoseStamped, TARGET_PULLEY_TOPIC, self._on_target_pulley,
                                  LATCHED_QOS)
