@@ -174,8 +174,10 @@ def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, r
     deadline = time.monotonic() + 30.0  # 6 s of path, plus any load-induced holds
     while time.monotonic() < deadline:
         robot.spin(0.2)
-        if np.linalg.norm(robot.tool_positions(since=time.monotonic() - 0.1)[-1]
-                          - target[:3, 3]) < 1e-3:
+        # The newest state, however old: under load none may have come in the last 0.1 s
+        # (a CI run failed on the empty window).
+        newest = kinematics.frame_pose(robot.states[-1][1])[:3, 3]
+        if np.linalg.norm(newest - target[:3, 3]) < 1e-3:
             break
     # There, z becomes a force axis: press on the plate with 8 N.
     results = set_parameters(ros_node, 'hybrid_controller', {
