@@ -63,7 +63,8 @@ class Rollout:
 
 def rollout_batch(policy: Policy, base_p_start: np.ndarray, base_R_start: Rotation,
                   base_p_pulley: np.ndarray, max_steps: int | None = None) -> list[Rollout]:
-    """Roll B start poses out at once (one network call per step for all of them)."""
+    """Roll B start poses out at once (one network call per step for all of them), towards
+    one pulley (3,) or each its own (B, 3)."""
     settings = policy.config.rollout
     max_steps = settings.max_steps if max_steps is None else max_steps
     stop_length = settings.stop_step_fraction * policy.config.data.step_length

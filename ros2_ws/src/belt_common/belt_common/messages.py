@@ -97,7 +97,7 @@ def path_message(base_T_poses: np.ndarray, times: np.ndarray, frame_id: str,
     for transform, t in zip(base_T_poses, times):
         pose = PoseStamped(pose=matrix_to_pose(transform))
         pose.header.frame_id = frame_id
-        pose.header.stamp = time_message(start_ns + int(round(t * 1e9)))
+        pose.header.stamp = time_message(start_ns + seconds_to_nanoseconds(t))
         message.poses.append(pose)
     return message
 

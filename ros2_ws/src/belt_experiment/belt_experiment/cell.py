@@ -33,7 +33,13 @@ from nav_msgs.srv import GetPlan
 
 from bc_policy.demonstrations import read_offline_paths
 from belt_bringup.cell import cell_nodes
-from belt_common.messages import matrix_to_pose, path_message, pose_times, pose_to_matrix
+from belt_common.messages import (
+    matrix_to_pose,
+    path_message,
+    pose_times,
+    pose_to_matrix,
+    seconds_to_nanoseconds,
+)
 from belt_common.process_graph import Graph
 from belt_experiment.client import ExperimentClient
 from belt_experiment.config import EpisodeTiming
@@ -224,6 +230,6 @@ def _milliseconds(seconds: float) -> float:
 def restamped(path: PathMessage, start_s: float) -> PathMessage:
     """The path with its header stamped `start_s` (when to start following it) and its poses
     at start_s + their time."""
-    start_ns = int(round(start_s * 1e9))
+    start_ns = seconds_to_nanoseconds(start_s)
     return path_message(np.array([pose_to_matrix(p.pose) for p in path.poses]),
                         pose_times(path), path.header.frame_id, start_ns)

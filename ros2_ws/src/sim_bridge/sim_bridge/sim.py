@@ -66,13 +66,6 @@ NO_CONTROLLER_WAIT = 1.0      # s a reset waits for a first command with no cont
 REOFFER_AFTER = 1.0           # s without a first command after which the reset state goes again
 
 
-def _stamp(seconds: float):
-    message = Clock().clock
-    nanoseconds = int(round(seconds * 1e9))
-    message.sec, message.nanosec = divmod(nanoseconds, 10 ** 9)
-    return message
-
-
 class SimNode(AnsweringNode):
 
     def __init__(self) -> None:
@@ -108,7 +101,7 @@ class SimNode(AnsweringNode):
                                  COMMAND_QOS)
         self.create_subscription(WrenchStamped, HUMAN_WRENCH_TOPIC, self._on_human_wrench,
                                  LOCKSTEP_QOS)
-        self._recorder_hold = RecorderHold(int(round(config.recorder_window * 1e9)),
+        self._recorder_hold = RecorderHold(seconds_to_nanoseconds(config.recorder_window),
                                            config.recorder_timeout)
         if config.recorder_progress_topic and self.time_mode == 'fast':
             self.create_subscription(
@@ -128,7 +121,7 @@ class SimNode(AnsweringNode):
         # Sim times here are integer ns: a comparison must come out the same in every
         # episode, at whatever sim time it runs.
         self._pushes = PushQueue(lockstep=self.time_mode == 'fast')
-        self._step_ns = int(round(world.timestep * 1e9))
+        self._step_ns = seconds_to_nanoseconds(world.timestep)
         self._total_steps = 0                 # sim steps since start: /clock never runs back
         self._reset_ns = 0                    # sim ns of the last reset's state
         self._stats = {'lockstep_misses': 0, 'human_lockstep_misses': 0,
@@ -323,7 +316,7 @@ class SimNode(AnsweringNode):
                 self._lockstep()
                 self._wait_for_push()
                 # Before the next step: a recorder too far behind is waited for.
-                next_step_ns = int(round((self._total_steps + 1) * period * 1e9))
+                next_step_ns = seconds_to_nanoseconds((self._total_steps + 1) * period)
                 self._recorder_hold.wait(next_step_ns, self._stop)
             else:
                 next_tick += period
@@ -361,8 +354,9 @@ class SimNode(AnsweringNode):
                 messages['belt'].vector.z = belt.tension()
             markers = (belt_markers(belt, world.robot_config.base_frame)
                        if belt is not None and self._markers_due() else None)
-        stamp = _stamp(sim_time) if self.time_mode == 'fast' else self.get_clock().now().to_msg()
-        messages['clock'].clock = _stamp(sim_time)
+        sim_stamp = time_message(seconds_to_nanoseconds(sim_time))
+        stamp = sim_stamp if self.time_mode == 'fast' else self.get_clock().now().to_msg()
+        messages['clock'].clock = sim_stamp
         self.clock_publisher.publish(messages['clock'])
         wrench = messages['wrench']
         wrench.header.stamp = stamp
