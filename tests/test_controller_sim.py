@@ -27,6 +27,7 @@ from belt_planner.planner_config import load_planner_config
 
 REFERENCE_TOPIC = '/controller_test/reference'
 GRIPPER_MASS = 0.5  # kg below the wrist sensor (URDF gripper_link)
+STEP_NS = 2_000_000  # the sim's 500 Hz step: one joint state each
 
 
 class Robot:
@@ -37,9 +38,12 @@ class Robot:
         self.kinematics = Kinematics()
         self.names = list(self.kinematics.config.joint_names)
         self.states: list[tuple[float, np.ndarray]] = []
+        self.state_stamps: list[int] = []  # ns, the sim's stamp of each of self.states
         self.wrenches: list[tuple[float, np.ndarray]] = []
+        # Every state, reliably, as a recorder hears them: a test process starved of the CPU
+        # (a CI run under load) must still have the states of the last moments.
         node.create_subscription(JointState, '/joint_states', self._on_state,
-                                 STATE_SUBSCRIBER_QOS)
+                                 STATE_PUBLISHER_QOS)
         node.create_subscription(WrenchStamped, '/force_torque_sensor_broadcaster/wrench',
                                  self._on_wrench, STATE_SUBSCRIBER_QOS)
         self.reference = node.create_publisher(JointTrajectory, REFERENCE_TOPIC, LATCHED_QOS)
@@ -47,6 +51,7 @@ class Robot:
     def _on_state(self, message):
         order = [list(message.name).index(name) for name in self.names]
         self.states.append((time.monotonic(), np.array(message.position)[order]))
+        self.state_stamps.append(time_to_nanoseconds(message.header.stamp))
 
     def _on_wrench(self, message):
         f = message.wrench.force
@@ -66,6 +71,14 @@ class Robot:
     def tool_positions(self, since=-np.inf):
         return np.array([self.kinematics.frame_pose(q)[:3, 3] for t, q in self.states
                          if t >= since])
+
+    def recent_tool_positions(self, seconds):
+        """The tool's positions over the last `seconds` before the newest state, by the sim's
+        stamps: never empty, however late the test process heard them."""
+        newest = self.state_stamps[-1]
+        return np.array([self.kinematics.frame_pose(q)[:3, 3]
+                         for stamp, (_, q) in zip(self.state_stamps, self.states)
+                         if stamp > newest - seconds * 1e9])
 
     def hold_at(self, q, seconds=60.0):
         self.reference.publish(joint_path_message([0.0, seconds], [q, q], self.names))
@@ -119,7 +132,10 @@ def test_the_tool_tracks_a_planned_path_with_no_push(graph):
     assert np.linalg.norm(measured[0] - planned[-1]) > 0.03
 
 
-@pytest.mark.graph({}, {'admittance.stiffness': [500.0, 1000.0, 2000.0]}, [])
+# The push held half a second after its last sample (default 0.1 s): a test process starved
+# of the CPU for longer between samples would let it lapse, and the tool spring back, midway.
+@pytest.mark.graph({'human_wrench_timeout': 0.5},
+                   {'admittance.stiffness': [500.0, 1000.0, 2000.0]}, [])
 def test_a_10_N_push_moves_the_tool_by_the_admittance_prediction(graph, ros_node):
     robot, logs = graph
     home = robot.kinematics.config.home
@@ -135,7 +151,7 @@ def test_a_10_N_push_moves_the_tool_by_the_admittance_prediction(graph, ros_node
     # The controller publishes its correction only while it follows the reference.
     assert following, (logs / 'controller.log').read_text()
     robot.spin(2.0)
-    before = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
+    before = robot.recent_tool_positions(0.5).mean(axis=0)
     for axis, stiffness in ((0, 500.0), (1, 1000.0)):
         message = WrenchStamped()
         message.header.frame_id = 'base_link'
@@ -147,12 +163,12 @@ def test_a_10_N_push_moves_the_tool_by_the_admittance_prediction(graph, ros_node
             message.header.stamp = ros_node.get_clock().now().to_msg()
             push.publish(message)
             robot.spin(0.01)
-        pushed = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
+        pushed = robot.recent_tool_positions(0.5).mean(axis=0)
         moved = pushed - before
         assert moved[axis] == pytest.approx(10.0 / stiffness, rel=0.10), \
             (axis, moved, (logs / 'controller.log').read_text()[-2000:])
-        robot.spin(3.0)  # let go: the tool springs back
-        before_next = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
+        robot.spin(3.5)  # let go: the push lapses, the tool springs back
+        before_next = robot.recent_tool_positions(0.5).mean(axis=0)
         assert np.linalg.norm(before_next - before) < 1.5e-3
 
 
@@ -174,8 +190,7 @@ def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, r
     deadline = time.monotonic() + 30.0  # 6 s of path, plus any load-induced holds
     while time.monotonic() < deadline:
         robot.spin(0.2)
-        # The newest state, however old: under load none may have come in the last 0.1 s
-        # (a CI run failed on the empty window).
+        # The newest state, however old.
         newest = kinematics.frame_pose(robot.states[-1][1])[:3, 3]
         if np.linalg.norm(newest - target[:3, 3]) < 1e-3:
             break
@@ -256,8 +271,11 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
             stamps.append(time_to_nanoseconds(message.header.stamp))
             positions.append(np.array(message.position)[[list(message.name).index(name)
                                                          for name in robot.names]])
+        # Every state, reliably, as a recorder hears them: a best-effort subscription in a
+        # test process starved of the CPU (a CI run under load) lost a stretch around the
+        # path's middle, and the nearest state left was 9 mm along the path from it.
         ros_node.create_subscription(JointState, '/joint_states', on_state,
-                                     STATE_SUBSCRIBER_QOS)
+                                     STATE_PUBLISHER_QOS)
         robot.wait_for_state()
         robot.spin(1.0)
         started_wall = time.monotonic()
@@ -273,13 +291,16 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
             robot.spin(0.2)
             assert time.monotonic() < deadline, 'sim time stopped advancing'
         wall = time.monotonic() - started_wall
-        # The mean of the last states: the admittance jitters with the sensor's 2 N of noise.
-        final = robot.tool_positions(since=time.monotonic() - 0.5).mean(axis=0)
-        assert np.linalg.norm(final - goal) < 2e-3, (tmp_path / 'controller.log').read_text()
         diagnostics = (tmp_path / 'sim.log').read_text()
+        steps = np.diff(stamps)
+        assert np.all(steps == STEP_NS), f'states missed: steps of {sorted(set(steps))} ns'
+        tool = {s: robot.kinematics.frame_pose(q)[:3, 3] for s, q in zip(stamps, positions)}
+        # The mean of the last half second of sim time: the admittance jitters with the
+        # sensor's 2 N of noise.
+        final = np.mean([p for s, p in tool.items() if s > stamps[-1] - 500_000_000], axis=0)
+        assert np.linalg.norm(final - goal) < 2e-3, (tmp_path / 'controller.log').read_text()
         # Held at the start until the stamp; half way along the path half the path's
         # duration after it (started a second early or late, the tool would be 10 mm off).
-        tool = {s: robot.kinematics.frame_pose(q)[:3, 3] for s, q in zip(stamps, positions)}
         before = [p for s, p in tool.items() if start_ns - 200_000_000 <= s < start_ns]
         assert np.max(np.linalg.norm(np.array(before) - before[0], axis=1)) < 2e-4
         half = start_ns + int(plan.path.duration / 2 * 1e9)

@@ -31,6 +31,7 @@ RELIABLE_ALL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE)
 HOME = load_robot_config().home
 STEP_NS = 2_000_000  # the sim's 500 Hz step
+PUSH_HELD_FOR = 1.0  # s the sim applies a push after its last sample, in the push test
 
 
 def stamp_ns(message) -> int:
@@ -278,7 +279,11 @@ def test_services_truth_and_pulley_poses(client, tmp_path):
 
 def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path):
     client.listen_to_wrist()
-    process = start_sim(tmp_path, 'realtime', time_mode='real_time', with_belt=False)
+    # A push held for a second after its last sample: this test is about what the wrist
+    # reads, and a test process starved of the CPU for more than the default 0.1 s between
+    # its samples (a CI run under load) let the push lapse for part of the window (7.8 N).
+    process = start_sim(tmp_path, 'realtime', time_mode='real_time', with_belt=False,
+                        human_wrench_timeout=PUSH_HELD_FOR)
     try:
         assert wait_until(lambda: len(client.joint_states) > 100, 20.0, client)
         held = np.array(client.joint_states[-1].position)
@@ -312,7 +317,7 @@ def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path
         # The guidance handle's sensor reads the push alone, in base axes (0.5 N noise).
         handle = np.mean(client.handle_forces[len(client.handle_forces) // 3:], axis=0)
         assert np.allclose(handle, [10.0, 0.0, 0.0], atol=0.2), handle
-        client.spin_for(0.5)  # the push goes stale after 0.1 s
+        client.spin_for(PUSH_HELD_FOR + 0.5)  # the push has gone stale
         client.wrenches.clear()
         client.spin_for(1.0)
         after = np.mean(client.wrenches, axis=0)
