@@ -8,7 +8,8 @@ client will not receive response", a RuntimeWarning from rclpy), and the client 
 ever. It struck the first call to a freshly started planner and policy server in a loaded
 CI run (two graph tests, 30 s without an answer). Every node of the project derives from
 `AnsweringNode`; its services, rclpy's parameter services included, send again until the
-answer goes out or `ANSWER_PATIENCE` has passed, so one answer costs one computation.
+answer goes out or `ANSWER_PATIENCE` has passed, so one answer costs one computation. It is
+a `LeanNode` too: its endpoints come without rclpy's default QoS-event handlers.
 """
 
 from __future__ import annotations
@@ -18,8 +19,9 @@ import time
 import warnings
 from typing import Callable
 
-from rclpy.node import Node
 from rclpy.service import Service
+
+from belt_common.lean_node import LeanNode
 
 # How long a server keeps trying to deliver one answer; each try waits 100 ms for the match.
 ANSWER_PATIENCE = 5.0  # s
@@ -52,8 +54,8 @@ def send_until_delivered(send: Callable[[], None], patience: float = ANSWER_PATI
             return 0
 
 
-class AnsweringNode(Node):
-    """rclpy's Node, with services that send their answers until they are delivered."""
+class AnsweringNode(LeanNode):
+    """A LeanNode, with services that send their answers until they are delivered."""
 
     answer_patience = ANSWER_PATIENCE  # s
 

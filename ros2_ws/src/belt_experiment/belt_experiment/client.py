@@ -17,10 +17,10 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Path as PathMessage
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from belt_common.lean_node import LeanNode
 from belt_common.messages import (
     pose_times,
     pose_to_matrix,
@@ -40,7 +40,7 @@ class GraphError(ServiceCallError):
     """A service failed, refused or timed out, or a wait ran out; the message says which."""
 
 
-class ExperimentClient(Node):
+class ExperimentClient(LeanNode):
 
     def __init__(self, check_graph: Callable[[], None], service_timeout: float) -> None:
         super().__init__('experiment')

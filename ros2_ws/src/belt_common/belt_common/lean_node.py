@@ -1,0 +1,37 @@
+"""A Node whose publishers and subscriptions come without rclpy's default QoS-event handlers.
+
+By default rclpy gives every publisher and subscription two event handlers (incompatible
+QoS, incompatible type) that log a warning. Each is a waitable, and a SingleThreadedExecutor
+builds its wait set anew in Python at every wake-up: it filters, enters, counts, adds and
+afterwards checks every one of them. A node of the lockstep cell wakes several times a sim
+step (its /clock, its inputs), so that work was paid thousands of times a sim second.
+Without it the cells bench's 8 episodes took 185.8 s on one cell and 144.1 s on two, against
+223.6 and 176.1 s, then 228.1 and 180.7 s, of the code before, run just before and after
+it; every record the same to the bit (docs/BENCHMARKS.md, "Cells"). A publish-and-answer
+round trip between two processes whose nodes have ten more publishers: 0.74 ms, not 1.32.
+
+A mismatch is still reported: by the other endpoint (`ros2 topic echo`, rviz and rqt keep
+rclpy's or rclcpp's defaults), and `ros2 topic info --verbose` shows both ends' QoS. An
+endpoint created with event callbacks of its own keeps them. rclpy creates the node's
+/parameter_events publisher and its /clock subscription (`use_sim_time`) through these
+same methods, so they come without the handlers too.
+"""
+
+from __future__ import annotations
+
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+
+
+class LeanNode(Node):
+    """rclpy's Node, its endpoints without the default QoS-event handlers (see the module)."""
+
+    def create_publisher(self, *args, event_callbacks=None, **kwargs):
+        if event_callbacks is None:
+            event_callbacks = PublisherEventCallbacks(use_default_callbacks=False)
+        return super().create_publisher(*args, event_callbacks=event_callbacks, **kwargs)
+
+    def create_subscription(self, *args, event_callbacks=None, **kwargs):
+        if event_callbacks is None:
+            event_callbacks = SubscriptionEventCallbacks(use_default_callbacks=False)
+        return super().create_subscription(*args, event_callbacks=event_callbacks, **kwargs)

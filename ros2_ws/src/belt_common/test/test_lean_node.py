@@ -1,0 +1,64 @@
+"""A LeanNode's endpoints, rclpy's own (/parameter_events, the sim-time /clock) included, put
+no QoS-event handler in its executor's wait set; endpoints still deliver, and one created
+with event callbacks of its own keeps them."""
+
+import os
+import time
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.event_handler import EventHandler, SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import String
+
+from belt_common.lean_node import LeanNode
+from belt_common.qos import LATCHED_QOS
+
+TOPIC = f'/lean_node_test_{os.getpid()}'
+
+
+@pytest.fixture
+def context():
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.shutdown(context=context)
+
+
+def event_handlers(node: Node) -> int:
+    return sum(isinstance(waitable, EventHandler) for waitable in node.waitables)
+
+
+def test_a_lean_node_has_no_default_event_handlers_and_still_delivers(context):
+    sim_time = [Parameter('use_sim_time', value=True)]  # rclpy subscribes to /clock itself
+    plain = Node('lean_node_test_plain', context=context, parameter_overrides=sim_time)
+    lean = LeanNode('lean_node_test_lean', context=context, parameter_overrides=sim_time)
+    try:
+        publishers = [node.create_publisher(String, TOPIC, LATCHED_QOS) for node in (plain, lean)]
+        for node in (plain, lean):
+            node.create_subscription(String, TOPIC + '_other', lambda _: None, LATCHED_QOS)
+        # Two each for the plain node's 4 endpoints (the two above, /parameter_events, /clock).
+        assert event_handlers(plain) == 8
+        assert event_handlers(lean) == 0
+
+        heard = []
+        lean.create_subscription(String, TOPIC, heard.append, LATCHED_QOS)
+        publishers[0].publish(String(data='over'))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(lean)
+        deadline = time.monotonic() + 10.0
+        while not heard and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        assert [message.data for message in heard] == ['over']
+
+        # An endpoint given its own callbacks keeps rclpy's handling of them.
+        lean.create_subscription(String, TOPIC, lambda _: None, LATCHED_QOS,
+                                 event_callbacks=SubscriptionEventCallbacks())
+        assert event_handlers(lean) == 2
+    finally:
+        plain.destroy_node()
+        lean.destroy_node()
