@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import rclpy
 from builtin_interfaces.msg import Duration
+from conftest import wait_until
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -215,6 +216,17 @@ def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, r
     assert tool[:, 2].mean() < board.base_T_board[2, 3] - 0.0085
 
 
+OPERATOR_INPUTS = ('/hybrid_controller/tool_pose', '/hybrid_controller/correction',
+                   '/sim/belt_state')
+
+
+def operator_inputs(node) -> int:
+    """How many of OPERATOR_INPUTS the operator node subscribes to."""
+    return sum(any(info.node_name == 'operator'
+                   for info in node.get_subscriptions_info_by_topic(topic))
+               for topic in OPERATOR_INPUTS)
+
+
 @pytest.mark.graph({'seed': 5, 'target_offset_radius': 0.008}, {},
                    [('hybrid_controller', 'operator', {'intention': 'offset'})])
 def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
@@ -230,6 +242,14 @@ def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
         lambda m: intended.append((time_to_nanoseconds(m.header.stamp),
                                    [m.vector.x, m.vector.y, m.vector.z])),
         STATE_SUBSCRIBER_QOS)
+    # Disabled, the person hears none of the 500 Hz inputs; enabled again, all three, and
+    # corrects as below.
+    assert wait_until(lambda: operator_inputs(ros_node) == 3, 10.0, ros_node)
+    for enabled, inputs in ((False, 0), (True, 3)):
+        results = set_parameters(ros_node, 'operator', {'enabled': enabled}, timeout=10.0)
+        assert results[0].successful, results[0].reason
+        assert wait_until(lambda: operator_inputs(ros_node) == inputs, 10.0, ros_node), \
+            (enabled, operator_inputs(ros_node))
     planner = OfflinePlanner(load_planner_config())
     plan = planner.plan(planner.kinematics.config.home)
     robot.spin(2.0)  # the operator has the truth

@@ -14,6 +14,7 @@ from conftest import wait_until
 from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
@@ -21,7 +22,7 @@ from std_srvs.srv import SetBool, Trigger
 from belt_common.kinematics import Kinematics
 from belt_common.process_graph import NodeProcess
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS
-from belt_common.service_calls import call_service
+from belt_common.service_calls import call_service, set_parameters
 from belt_description.robot import load_robot_config
 from belt_description.task_board import load_task_board
 from sim_bridge.seating import joint_targets
@@ -275,6 +276,36 @@ def test_services_truth_and_pulley_poses(client, tmp_path):
         assert regrasp.success, regrasp.message
     finally:
         assert process.stop() == 0, (tmp_path / 'services.log').read_text()
+
+
+def test_the_schedule_holds_the_sim_at_its_step_and_says_so_once_on_sim_held(client,
+                                                                             tmp_path):
+    process = start_sim(tmp_path, 'held', time_mode='fast', seed=3)
+    held: list[int] = []
+    client.create_subscription(Clock, '/sim/held',
+                               lambda m: held.append(m.clock.sec * 10 ** 9 + m.clock.nanosec),
+                               LATCHED_QOS)
+    try:
+        assert wait_until(lambda: client.joint_states, 20.0, client)
+        # Free-running (no controller): a hold 1 s of sim time ahead, then one 0.5 s after a
+        # reset. Each is said once, at the first step at or after its time, and nothing is
+        # stepped after it.
+        hold_ats = [stamp_ns(client.joint_states[-1]) + 1_000_000_000]
+        for number in (1, 2):
+            if number == 2:
+                reset = client.call(Trigger, '/sim/reset', Trigger.Request())
+                hold_ats.append(round(json.loads(reset.message)['sim_time_s'] * 1e9)
+                                + 500_000_000)
+            results = set_parameters(client, 'sim', {'schedule.hold_at': hold_ats[-1] * 1e-9},
+                                     timeout=10.0)
+            assert results[0].successful, results[0].reason
+            assert wait_until(lambda: len(held) == number, 60.0, client), (held, hold_ats)
+            client.spin_for(0.5)
+            assert len(held) == number
+            assert 0 <= held[-1] - hold_ats[-1] < STEP_NS and held[-1] % STEP_NS == 0
+            assert stamp_ns(client.joint_states[-1]) == held[-1]
+    finally:
+        assert process.stop() == 0, (tmp_path / 'held.log').read_text()
 
 
 def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path):

@@ -13,9 +13,9 @@ instance's as `/sim/target_pulley` reports it after a reset of its own) publishe
 `/experiment/reference`, stamped to start START_DELAY after the reset; the sim's release
 scheduled at its end plus `settle_before_release`, and its hold `settle_after_release`
 later (all on sim time, so an episode is the same whatever the client's latency);
-`/sim/evaluate` at the hold; `episode.outcome`; `/recorder/stop`. The episode's record (a
-dict, saved as JSON by the caller) holds its spec, outcome, metrics, truth, bag and the
-correction's size.
+`/sim/evaluate` once the sim says it holds (`/sim/held`); `episode.outcome`;
+`/recorder/stop`. The episode's record (a dict, saved as JSON by the caller) holds its spec,
+outcome, metrics, truth, bag and the correction's size.
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ class Cell:
             self.graph.start('planner', **self.planner_overrides)
         rclpy.init()
         self.client = ExperimentClient(self.graph.check, self.timing.service_timeout)
-        self.client.sim_now(timeout=self.timing.service_timeout)
+        self.client.wait_sim_time(0.0, self.timing.service_timeout, 'the sim publishing /clock')
         self.client.wait_tool_pose(self.timing.service_timeout)
 
     def stop(self) -> dict[str, int]:
@@ -199,12 +199,10 @@ class Cell:
                                       'schedule.hold_at': hold_at})
         client.trigger('/recorder/start')
         if reference is not None:
-            client.wait_sim_time(start + 0.1, timing.wall_timeout, 'the reference start')
-            client.wait_following(timing.service_timeout)
-        client.wait_sim_time(release_at, timing.wall_timeout,
-                             f'episode {spec.id}: following the reference')
-        client.wait_sim_time(hold_at, timing.wall_timeout,
-                             f'episode {spec.id}: settling after release')
+            client.wait_following(timing.wall_timeout)  # from START_DELAY after the reset
+        client.wait_held(hold_at, timing.wall_timeout,
+                         f'episode {spec.id}: the sim holding at {hold_at:.3f} s (the reference '
+                         'followed, released, settled)')
         metrics = json.loads(client.trigger('/sim/evaluate', require=False))
         success = bool(metrics['success']) and reference is not None
         client.set_parameters('recorder', {'episode.outcome':

@@ -3,8 +3,10 @@
 It calls the nodes' services (sim reset/evaluate, recorder start/stop, controller
 stop, planner batch, policy paths), sets their parameters through the standard
 `set_parameters` services, publishes the reference the controller follows (latched, on
-`/experiment/reference`) and keeps the sim time from `/clock`. Every wait also watches the
-graph's processes, so a node that dies ends the wait with its name at once.
+`/experiment/reference`) and waits for the sim's hold at an episode's end (`/sim/held`,
+latched). It hears the 500 Hz topics (`/clock`, the controller's) only while a wait needs
+them: a callback for each kept a tenth of a core of a cell busy. Every wait also watches
+the graph's processes, so a node that dies ends the wait with its name at once.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ REFERENCE_TOPIC = '/experiment/reference'
 TARGET_PULLEY_TOPIC = '/sim/target_pulley'
 CORRECTION_TOPIC = '/hybrid_controller/correction'
 TOOL_POSE_TOPIC = '/hybrid_controller/tool_pose'
+HELD_TOPIC = '/sim/held'
 
 
 class GraphError(ServiceCallError):
@@ -46,25 +49,21 @@ class ExperimentClient(LeanNode):
         super().__init__('experiment')
         self.check_graph = check_graph
         self.service_timeout = service_timeout
-        self.sim_time_ns: int | None = None  # of the newest /clock
         self.reference_publisher = self.create_publisher(PathMessage, REFERENCE_TOPIC,
                                                          LATCHED_QOS)
-        # Delivered, not best effort: the sim stops publishing at `schedule.hold_at`, so the
-        # last /clock is the one that says the episode got there; lost under load, the
-        # client waited 180 s for a time the sim had reached (a default run's episode).
-        self.create_subscription(Clock, '/clock', self._on_clock, NEWEST_DELIVERED_QOS)
-        # The controller's tool pose and correction (500 Hz each) are heard only while waited
-        # for: a callback for each kept a tenth of a core of a cell busy.
         self._correction_subscription = None
         self.corrections: list[Vector3Stamped] = []  # since the last reference published
-        # One message a reset, so heard all along (no subscription to discover per episode).
+        # One message a reset or an episode, so heard all along (no subscription to discover
+        # per episode).
         self.target_pulley: PoseStamped | None = None  # the newest
         self.create_subscription(PoseStamped, TARGET_PULLEY_TOPIC, self._on_target_pulley,
                                  LATCHED_QOS)
+        self.held_ns: int | None = None  # sim time of the sim's newest hold by its schedule
+        self.create_subscription(Clock, HELD_TOPIC, self._on_held, LATCHED_QOS)
         self._service_clients: dict[str, object] = {}
 
-    def _on_clock(self, message: Clock) -> None:
-        self.sim_time_ns = time_to_nanoseconds(message.clock)
+    def _on_held(self, message: Clock) -> None:
+        self.held_ns = time_to_nanoseconds(message.clock)
 
     def _on_target_pulley(self, message: PoseStamped) -> None:
         self.target_pulley = message
@@ -82,14 +81,23 @@ class ExperimentClient(LeanNode):
 
     def wait_sim_time(self, sim_time: float, timeout: float, what: str) -> None:
         """Until /clock reaches `sim_time` (s), compared in ns as the sim counts its steps
-        (belt_common.messages.seconds_to_nanoseconds says why)."""
+        (belt_common.messages.seconds_to_nanoseconds says why). Not for the end of an
+        episode, where the sim stops publishing /clock: wait_held."""
         target_ns = seconds_to_nanoseconds(sim_time)
-        self.spin_until(lambda: self.sim_time_ns is not None and self.sim_time_ns >= target_ns,
-                        timeout, what)
+        newest: list[int] = []
+        subscription = self.create_subscription(
+            Clock, '/clock', lambda message: newest.append(time_to_nanoseconds(message.clock)),
+            NEWEST_DELIVERED_QOS)
+        try:
+            self.spin_until(lambda: bool(newest) and newest[-1] >= target_ns, timeout, what)
+        finally:
+            self.destroy_subscription(subscription)
 
-    def sim_now(self, timeout: float = 30.0) -> float:
-        self.spin_until(lambda: self.sim_time_ns is not None, timeout, 'waiting for /clock')
-        return self.sim_time_ns * 1e-9
+    def wait_held(self, hold_at: float, timeout: float, what: str) -> None:
+        """Until the sim holds by its schedule at `hold_at` (s) or later (`/sim/held`)."""
+        target_ns = seconds_to_nanoseconds(hold_at)
+        self.spin_until(lambda: self.held_ns is not None and self.held_ns >= target_ns,
+                        timeout, what)
 
     def wait_tool_pose(self, timeout: float) -> None:
         """Until the controller publishes its tool pose (every cycle): it is up and hears

@@ -12,7 +12,10 @@ easing off when the belt's tension, read from `/sim/belt_state`, nears its limit
 shifted onto the real pulley near it) and the person's dynamics are in
 `operator_model.py`. It only pushes while the controller is following (a correction
 within `stale_after`) and the parameter `enabled` is true; otherwise it pushes nothing (a
-zero push: hands off).
+zero push: hands off). Disabled, it does not even listen: the 500 Hz tool pose, correction
+and belt state are heard from when it is enabled (a reset's 2 s before a reference starts
+are ample for the subscriptions to match), so a cell's uncorrected episodes do not pay for
+a person who keeps their hands off, and the fast lockstep does not wait for their pushes.
 
 On the wall clock it acts `rate_hz` times a second on the newest of what it sees. On sim
 time (`use_sim_time`, the simulator's fast lockstep) it acts at every tick of
@@ -86,7 +89,8 @@ class OperatorNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__(NODE)
-        self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS, build_config)
+        self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS, build_config,
+                                         apply=lambda config: self._listen(config.enabled))
         config = self.parameters.config
         self.intention_kind = config.intention
         self.board = load_task_board()
@@ -107,22 +111,42 @@ class OperatorNode(AnsweringNode):
         # The belt's pull the person's hand feels: its tension (z of the sim's belt state).
         self._tension = 0.0
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
-        inputs_qos = LOCKSTEP_QOS if self.sim_time else STATE_SUBSCRIBER_QOS
-        self.create_subscription(PoseStamped, '/hybrid_controller/tool_pose', self._on_tool,
-                                 inputs_qos)
-        self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
-                                 self._on_correction, inputs_qos)
-        self.create_subscription(Vector3Stamped, BELT_STATE_TOPIC, self._on_belt_state,
-                                 inputs_qos)
         self._tick_ns = int(round(1e9 / config.rate_hz))
         self._tick_phase_ns = 0  # the ticks fall on the reference's start stamp
         self._next_tick_ns: int | None = None
         self._tools, self._corrections, self._tensions = (StampedSamples(), StampedSamples(),
                                                           StampedSamples())
+        self._input_subscriptions: list = []
+        self._listen(config.enabled)
         if not self.sim_time:
             self.create_timer(1.0 / config.rate_hz,
                               lambda: self._update(self.get_clock().now().nanoseconds))
         self.get_logger().info('waiting for the simulator truth on ' + TRUTH_TOPIC)
+
+    def _listen(self, enabled: bool) -> None:
+        """Hear the tool, the correction and the tension while enabled, and nothing of them
+        otherwise."""
+        if enabled == bool(self._input_subscriptions):
+            return
+        for subscription in self._input_subscriptions:
+            self.destroy_subscription(subscription)
+        self._input_subscriptions = []
+        # What was heard before is not this stretch's: the ticks start again on the first
+        # tool pose heard (on the same grid), with the samples from then on.
+        self._tools.clear(), self._corrections.clear(), self._tensions.clear()
+        self._next_tick_ns = None
+        self._tool = None
+        self._correction, self._correction_time = None, -np.inf
+        if not enabled:
+            return
+        inputs_qos = LOCKSTEP_QOS if self.sim_time else STATE_SUBSCRIBER_QOS
+        self._input_subscriptions = [
+            self.create_subscription(PoseStamped, '/hybrid_controller/tool_pose',
+                                     self._on_tool, inputs_qos),
+            self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
+                                     self._on_correction, inputs_qos),
+            self.create_subscription(Vector3Stamped, BELT_STATE_TOPIC, self._on_belt_state,
+                                     inputs_qos)]
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

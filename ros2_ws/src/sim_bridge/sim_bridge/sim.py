@@ -20,6 +20,8 @@ Speaks the UR driver's interface (`/joint_states`, `/force_torque_sensor_broadca
 An episode's events can be put on sim time in advance (`schedule.release_at`,
 `schedule.hold_at`): the gripper lets go, and the sim stops stepping (so `~/evaluate` sees
 that instant), at those steps exactly, not whenever a client's service call gets through.
+Holding, it says so once on `/sim/held` (latched, the sim time it holds at), so a client
+waits for the episode's end without hearing every /clock.
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ PULLEY_POSES_TOPIC = '/sim/pulley_poses'
 # touch probe, a camera): what a policy's goal is, and what demonstrations record.
 TARGET_PULLEY_TOPIC = '/sim/target_pulley'
 TRUTH_TOPIC = '/sim/truth'
+HELD_TOPIC = '/sim/held'
 PUBLISHER_CHECK_PERIOD = 250  # steps between looks for a controller on the command topic
 NO_CONTROLLER_WAIT = 1.0      # s a reset waits for a first command with no controller around
 REOFFER_AFTER = 1.0           # s without a first command after which the reset state goes again
@@ -97,6 +100,8 @@ class SimNode(AnsweringNode):
         self.target_pulley_publisher = self.create_publisher(PoseStamped, TARGET_PULLEY_TOPIC,
                                                              LATCHED_QOS)
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.held_publisher = self.create_publisher(Clock, HELD_TOPIC, LATCHED_QOS)
+        self._announced_hold_ns = -1  # sim time of the last hold said on /sim/held
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
                                  COMMAND_QOS)
         self.create_subscription(WrenchStamped, HUMAN_WRENCH_TOPIC, self._on_human_wrench,
@@ -267,11 +272,12 @@ class SimNode(AnsweringNode):
         fast = self.time_mode == 'fast'
         next_tick = time.monotonic()
         while not self._stop.is_set():
-            if self._held_by_schedule():
-                self._stop.wait(0.01)  # until the next reset
-                continue
-            self._command_arrived.clear()
             try:
+                if self._held_by_schedule():
+                    self._announce_held()
+                    self._stop.wait(0.01)  # until the next reset
+                    continue
+                self._command_arrived.clear()
                 stepped = self._publish_state()
             except Exception:  # noqa: BLE001  (publishing after shutdown: just stop)
                 if not self.context.ok():
@@ -404,6 +410,14 @@ class SimNode(AnsweringNode):
         with self._world_lock:
             return (self._reset_ns < hold_at and not self._hold_for_command
                     and self._total_steps * self._step_ns >= hold_at)
+
+    def _announce_held(self) -> None:
+        """Once for each hold by the schedule: its sim time on /sim/held (latched)."""
+        with self._world_lock:
+            held_ns = self._total_steps * self._step_ns
+        if held_ns != self._announced_hold_ns:  # only the physics thread gets here
+            self._announced_hold_ns = held_ns
+            self.held_publisher.publish(Clock(clock=time_message(held_ns)))
 
     def _wait_for_push(self) -> None:
         """Fast mode, once a person pushes: every push due by the next step."""
