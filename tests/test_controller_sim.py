@@ -40,13 +40,13 @@ class Robot:
         self.names = list(self.kinematics.config.joint_names)
         self.states: list[tuple[float, np.ndarray]] = []
         self.state_stamps: list[int] = []  # ns, the sim's stamp of each of self.states
-        self.wrenches: list[tuple[float, np.ndarray]] = []
+        self.wrenches: list[tuple[int, np.ndarray]] = []  # (the sim's stamp ns, force)
         # Every state, reliably, as a recorder hears them: a test process starved of the CPU
         # (a CI run under load) must still have the states of the last moments.
         node.create_subscription(JointState, '/joint_states', self._on_state,
                                  STATE_PUBLISHER_QOS)
         node.create_subscription(WrenchStamped, '/force_torque_sensor_broadcaster/wrench',
-                                 self._on_wrench, STATE_SUBSCRIBER_QOS)
+                                 self._on_wrench, STATE_PUBLISHER_QOS)
         self.reference = node.create_publisher(JointTrajectory, REFERENCE_TOPIC, LATCHED_QOS)
 
     def _on_state(self, message):
@@ -56,7 +56,8 @@ class Robot:
 
     def _on_wrench(self, message):
         f = message.wrench.force
-        self.wrenches.append((time.monotonic(), np.array([f.x, f.y, f.z])))
+        self.wrenches.append((time_to_nanoseconds(message.header.stamp),
+                              np.array([f.x, f.y, f.z])))
 
     def spin(self, seconds):
         deadline = time.monotonic() + seconds
@@ -173,6 +174,10 @@ def test_a_10_N_push_moves_the_tool_by_the_admittance_prediction(graph, ros_node
         assert np.linalg.norm(before_next - before) < 1.5e-3
 
 
+# In the fast lockstep on sim time: in real time a starved controller holds (stale joint
+# states) and each stall shows in the force (a CI run: one window 1.1 N off; this machine
+# unloaded: 5.9 and 9.8 N), so what was tested was the machine's load, not the force axis.
+@pytest.mark.graph({'time_mode': 'fast', 'lockstep_timeout': 2.0}, {'use_sim_time': True}, [])
 def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, ros_node):
     robot, logs = graph
     kinematics, board = robot.kinematics, load_task_board()
@@ -188,30 +193,40 @@ def test_a_force_axis_in_contact_with_the_board_settles_at_its_setpoint(graph, r
     start = robot.states[-1][1]
     robot.reference.publish(joint_path_message([0.0, 3.0, 6.0, 60.0],
                                                [start, q_above, q, q], robot.names))
-    deadline = time.monotonic() + 30.0  # 6 s of path, plus any load-induced holds
+    deadline = time.monotonic() + 120.0  # 6 s of path, in lockstep on a slow machine
     while time.monotonic() < deadline:
         robot.spin(0.2)
         # The newest state, however old.
         newest = kinematics.frame_pose(robot.states[-1][1])[:3, 3]
         if np.linalg.norm(newest - target[:3, 3]) < 1e-3:
             break
-    # There, z becomes a force axis: press on the plate with 8 N.
+    # There, z becomes a force axis: press on the plate with 8 N, for 8 s of sim time.
     results = set_parameters(ros_node, 'hybrid_controller', {
         'task.selection': [1, 1, 0], 'task.force_setpoint': [0.0, 0.0, 8.0]})
     assert [result.successful for result in results] == [True, True]
-    robot.spin(8.0)
-    since = time.monotonic() - 2.0
-    forces = np.array([f for t, f in robot.wrenches if t >= since])
+    switched = robot.state_stamps[-1]
+    deadline = time.monotonic() + 120.0
+    while robot.state_stamps[-1] < switched + 8_000_000_000 and time.monotonic() < deadline:
+        robot.spin(0.2)
+    assert robot.state_stamps[-1] >= switched + 8_000_000_000, 'the lockstep stalled'
+    # The last 2 s by the sim's stamps, every reading of them (heard reliably), in 0.2 s
+    # windows by stamp: a test process starved of the CPU lost best-effort readings, and a
+    # sim starved of it publishes fewer (679 in 2 s beside a busy loop); windows of 100
+    # readings then spanned more time, and fewer of them (6) made one stray window fail.
+    newest = robot.wrenches[-1][0]
+    recent = [(stamp, f) for stamp, f in robot.wrenches if stamp > newest - 2_000_000_000]
     # The sensor reads the gripper's weight too; what the plate pushes up with is the rest.
     base_R_tool = kinematics.frame_pose(robot.states[-1][1])[:3, :3]
-    up = np.array([(base_R_tool @ f)[2] for f in forces]) + GRIPPER_MASS * 9.81
-    windows = up[: len(up) // 100 * 100].reshape(-1, 100).mean(axis=1)  # 0.2-0.25 s means
+    up = np.array([(base_R_tool @ f)[2] for _, f in recent]) + GRIPPER_MASS * 9.81
+    window = np.array([(newest - stamp) // 200_000_000 for stamp, _ in recent])
+    windows = np.array([up[window == i].mean() for i in range(10) if np.any(window == i)])
+    assert len(windows) >= 9, window
     # Settled: on average at the set-point, and its 0.2 s means within 1 N of it (the sensor
     # has 2 N of noise; a load-induced stall of this shared machine may add one stray window).
     assert abs(up.mean() - 8.0) < 0.5, (up.mean(), (logs / 'controller.log').read_text())
     assert np.mean(np.abs(windows - 8.0) < 1.0) >= 0.85, windows
     assert np.all(np.abs(windows - 8.0) < 2.0), windows
-    tool = robot.tool_positions(since=since)
+    tool = robot.recent_tool_positions(2.0)
     # It went down onto the plate (Bullet keeps about 1 mm of contact margin).
     assert tool[:, 2].mean() < board.base_T_board[2, 3] - 0.0085
 
