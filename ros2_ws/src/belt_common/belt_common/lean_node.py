@@ -15,6 +15,10 @@ rclpy's or rclcpp's defaults), and `ros2 topic info --verbose` shows both ends' 
 endpoint created with event callbacks of its own keeps them. rclpy creates the node's
 /parameter_events publisher and its /clock subscription (`use_sim_time`) through these
 same methods, so they come without the handlers too.
+
+A node on sim time that knows the time from its inputs' stamps can also do without rclpy's
+/clock subscription (`forgo_clock_topic`): in the fast lockstep /clock comes every 2 ms of
+sim time, and each one wakes the node's executor for a clock it does not read.
 """
 
 from __future__ import annotations
@@ -35,3 +39,11 @@ class LeanNode(Node):
         if event_callbacks is None:
             event_callbacks = SubscriptionEventCallbacks(use_default_callbacks=False)
         return super().create_subscription(*args, event_callbacks=event_callbacks, **kwargs)
+
+    def forgo_clock_topic(self) -> None:
+        """With use_sim_time: stop rclpy's time source from taking /clock for this node.
+
+        The clock stays on ROS time, at the last /clock heard (0 before any), and moves only
+        when the node sets it (`get_clock().set_ros_time_override`). rclpy has no public
+        call for this; the time source is the node's own (`Node._time_source`)."""
+        self._time_source.detach_node()

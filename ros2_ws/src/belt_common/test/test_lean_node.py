@@ -1,17 +1,20 @@
 """A LeanNode's endpoints, rclpy's own (/parameter_events, the sim-time /clock) included, put
 no QoS-event handler in its executor's wait set; endpoints still deliver, and one created
-with event callbacks of its own keeps them."""
+with event callbacks of its own keeps them. One that forgoes /clock keeps the sim time it is
+set to."""
 
 import os
 import time
 
 import pytest
 import rclpy
+from rclpy.clock_type import ClockType
 from rclpy.context import Context
 from rclpy.event_handler import EventHandler, SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.time import Time
 from std_msgs.msg import String
 
 from belt_common.lean_node import LeanNode
@@ -62,3 +65,22 @@ def test_a_lean_node_has_no_default_event_handlers_and_still_delivers(context):
     finally:
         plain.destroy_node()
         lean.destroy_node()
+
+
+def test_a_lean_node_that_forgoes_the_clock_topic_keeps_the_time_it_is_given(context):
+    sim_time = [Parameter('use_sim_time', value=True)]
+    node = LeanNode('lean_node_test_clockless', context=context, parameter_overrides=sim_time)
+    try:
+        def hears_clock() -> bool:
+            return any(subscription.topic_name == '/clock'
+                       for subscription in node.subscriptions)
+        assert hears_clock()
+        node.forgo_clock_topic()
+        assert not hears_clock()
+        clock = node.get_clock()
+        assert clock.ros_time_is_active and clock.now().nanoseconds == 0
+        clock.set_ros_time_override(Time(nanoseconds=1_234_000_000,
+                                         clock_type=ClockType.ROS_TIME))
+        assert clock.now().nanoseconds == 1_234_000_000
+    finally:
+        node.destroy_node()

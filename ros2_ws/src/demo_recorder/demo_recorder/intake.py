@@ -16,10 +16,11 @@ published by then; a message waits for that /clock if DDS has not delivered it y
 the middleware's reception stamp. With sim time the intake publishes its progress (the
 newest /clock taken) on `~/progress`, which a fast-mode sim waits for (docs/SIM_BRIDGE.md),
 and it stops taking while more than `max_queued` messages wait for the writer, so a writer
-that cannot keep up holds the lockstep back too. `finish()` cuts the episode at the stop: it
-takes what was published before then (until each topic still publishing has delivered a
-message published after it, whose sequence number also tells the publisher's count up to
-the cut), releases the sim and destroys the subscriptions.
+that cannot keep up holds the lockstep back too; it also sets the node's clock to that
+newest /clock. `finish()` cuts the episode at the stop: it takes what was published before
+then (until each topic still publishing has delivered a message published after it, whose
+sequence number also tells the publisher's count up to the cut), releases the sim and
+destroys the subscriptions.
 """
 
 from __future__ import annotations
@@ -29,10 +30,12 @@ import time
 from dataclasses import dataclass
 
 from rclpy.callback_groups import CallbackGroup
+from rclpy.clock_type import ClockType
 from rclpy.event_handler import QoSSubscriptionEventType, UnsupportedEventTypeError
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
 from demo_recorder.episode_check import SimClock, TopicAccount, clock_time_ns
@@ -194,12 +197,14 @@ class Intake:
         cut = self._cut_ns
         clock = self.sim_clock
         recorded, before_cut = [], set()
+        clock_moved = False
         for message in taken:
             received, topic, data, info = message
             published = info.get('source_timestamp') or received
             if topic == CLOCK_TOPIC and clock is not None:
                 try:
                     clock.add(published, clock_time_ns(data))
+                    clock_moved = True
                 except ValueError:
                     pass  # recorded as it came; it just tells no time
             account = subscribed[topic].account
@@ -214,6 +219,9 @@ class Intake:
             if account is not None:
                 account.count(info.get('publication_sequence_number'))
                 recorded.append(message)
+        if clock_moved:
+            self.node.get_clock().set_ros_time_override(
+                Time(nanoseconds=clock.newest_ns, clock_type=ClockType.ROS_TIME))
         if clock is None:
             ready = recorded
         else:

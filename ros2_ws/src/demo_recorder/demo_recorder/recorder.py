@@ -18,7 +18,9 @@ message (the sim time at reception), else the middleware's reception stamp (syst
 publish time is the sender's source timestamp. With sim time the recorder also publishes
 its progress on `~/progress` (rosgraph_msgs/Clock: the newest /clock taken), which a sim in
 fast mode waits for, so a recorder that falls behind slows the lockstep instead of losing
-messages (docs/SIM_BRIDGE.md); at the stop it releases the sim.
+messages (docs/SIM_BRIDGE.md); at the stop it releases the sim. On sim time the node's clock
+is the newest /clock the intake took: the recorder hears /clock only while it records, and
+not through rclpy's time source too, which would wake its executor 500 times a sim second.
 
 Episode metadata are the parameters `episode.path_id`, `episode.operator`, `episode.seed`,
 `episode.outcome`, `episode.notes`: read at start (written at once as the MCAP metadata
@@ -137,6 +139,9 @@ class RecorderNode(AnsweringNode):
         self.parameters = NodeParameters(self, 'demo_recorder', 'recorder', SETTINGS,
                                          build_config)
         self.queue_depth = self.parameters.config.queue_depth
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        if self.sim_time:
+            self.forgo_clock_topic()  # the intake sets the clock (the module's docstring)
         self._episode: EpisodeWriter | None = None
         self._intake: Intake | None = None
         self._unrecordable: dict[str, str] = {}  # topic -> why it cannot be recorded
@@ -169,17 +174,15 @@ class RecorderNode(AnsweringNode):
             response.message = f'cannot record into {output_dir}: {error}'
             self.get_logger().error(response.message)
             return response
-        clock = self.get_clock()
-        sim_time = bool(self.get_parameter('use_sim_time').value)
         self._episode = episode
-        self._intake = Intake(self, episode, sim_start_ns=clock.now().nanoseconds
-                              if sim_time else None,
+        self._intake = Intake(self, episode, sim_start_ns=self.get_clock().now().nanoseconds
+                              if self.sim_time else None,
                               max_queued=config.max_queued,
                               progress_publisher=self.progress_publisher)
         self._unrecordable = {}
         self._lost_reported = 0
         deadline = time.monotonic() + config.match_timeout
-        if sim_time:
+        if self.sim_time:
             # /clock first, and its first message taken before anything else is subscribed:
             # every recorded message then arrives after a /clock that tells its sim time.
             self._subscribe_available(only=CLOCK_TOPIC)
@@ -194,9 +197,9 @@ class RecorderNode(AnsweringNode):
         response.message = (f'recording {sorted(episode.received)} into {bag_path}'
                             + (f'; waiting for publishers on {missing}' if missing else '')
                             + (f'; not yet matched: {unmatched}' if unmatched else '')
-                            + ('; no /clock yet: messages before the first get the node '
-                               "clock's time"
-                               if sim_time and self._intake.sim_clock.newest_ns is None
+                            + ('; no /clock yet: messages before the first get the last '
+                               'sim time this recorder took (0 if none)'
+                               if self.sim_time and self._intake.sim_clock.newest_ns is None
                                else ''))
         self.get_logger().info(response.message)
         return response

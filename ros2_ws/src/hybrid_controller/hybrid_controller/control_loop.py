@@ -5,7 +5,8 @@ executor's callbacks handed over (`loop_state.py`), checks safety (`safety.py`),
 control law (`control_law.py`) on the reference and sends the joint command
 (`loop_outputs.py`). It runs on a monotonic-clock schedule at `loop.rate_hz`; with
 `use_sim_time` it steps once per new `/joint_states` instead, so in the simulator's fast
-mode it runs in lockstep with the physics, at whatever speed the machine allows.
+mode it runs in lockstep with the physics, at whatever speed the machine allows, and sets
+the node's clock to each state's stamp (the node does not hear /clock).
 
 The real-time settings (`loop.realtime_priority`, `loop.cpu`, `loop.cpu_dma_latency_us`;
 docs/HYBRID_CONTROLLER.md) put the loop, the state publisher and the executor's thread
@@ -23,6 +24,8 @@ import threading
 import time
 
 import numpy as np
+from rclpy.clock_type import ClockType
+from rclpy.time import Time
 
 from belt_common.kinematics import Kinematics
 from belt_common.realtime import CpuLatencyRequest, request_cpu, request_realtime_priority
@@ -160,6 +163,8 @@ class ControlLoop:
                     # would be taken for the next state's.
                     return False
                 self._cycled_stamp_ns = inputs.q_stamp_ns
+                self._clock.set_ros_time_override(
+                    Time(nanoseconds=inputs.q_stamp_ns, clock_type=ClockType.ROS_TIME))
                 now = inputs.q_time  # the step's time: the same cycle however late it runs
         else:
             inputs.take()

@@ -12,7 +12,10 @@ services, parameters and diagnostics. The real-time settings (`loop.realtime_pri
 under SCHED_FIFO in that order, the loop on a CPU of its own, and the CPUs' idle states
 within a wake-up latency. With `use_sim_time` the loop steps once per new `/joint_states`
 instead, so in the simulator's fast mode it runs in lockstep with the physics, at whatever
-speed the machine allows.
+speed the machine allows; the node's clock is then the stamp of the newest joint state the
+loop took (the sim stamps each step's state with its sim time, as it does that step's
+/clock), and the node does not hear /clock itself, which would wake its executor 500 times
+a sim second.
 
 Reference: the newest message on `topics.reference`, a `trajectory_msgs/JointTrajectory`
 or (`topics.reference_type: path`) a `nav_msgs/Path` with poses stamped at their times.
@@ -84,6 +87,8 @@ class HybridControllerNode(AnsweringNode):
         self.joint_names = self.kinematics.config.joint_names
         self.base_frame = self.kinematics.config.base_frame
         sim_time = bool(self.get_parameter('use_sim_time').value)
+        if sim_time:
+            self.forgo_clock_topic()  # the loop sets the clock (the module's docstring)
 
         outputs = LoopOutputs(
             self.create_publisher(Float64MultiArray, COMMAND_TOPIC, COMMAND_QOS),

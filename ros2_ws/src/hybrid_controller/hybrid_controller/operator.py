@@ -24,7 +24,8 @@ tick (the ticks counted from the followed reference's start stamp), once a tool 
 TICK_LAG later shows the tick has passed (the controller's correction of the tick went out
 rounds of the lockstep before), and stamps its push with the tick:
 what the person does at a sim time is then the same however fast each process runs, and
-the sim, which applies a push `human_delay` after its stamp, waits for it.
+the sim, which applies a push `human_delay` after its stamp, waits for it. It never reads
+its node clock there, so it does not hear /clock either.
 """
 
 from __future__ import annotations
@@ -111,6 +112,10 @@ class OperatorNode(AnsweringNode):
         # The belt's pull the person's hand feels: its tension (z of the sim's belt state).
         self._tension = 0.0
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        if self.sim_time:
+            # On sim time the person acts on the stamps of what it hears and never reads the
+            # node clock: /clock would cost a third of the operator's CPU for nothing.
+            self.forgo_clock_topic()
         self._tick_ns = int(round(1e9 / config.rate_hz))
         self._tick_phase_ns = 0  # the ticks fall on the reference's start stamp
         self._next_tick_ns: int | None = None
