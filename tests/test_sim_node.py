@@ -20,6 +20,7 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from belt_common.kinematics import Kinematics
+from belt_common.messages import time_to_nanoseconds
 from belt_common.process_graph import NodeProcess
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS
 from belt_common.service_calls import call_service, set_parameters
@@ -283,14 +284,17 @@ def test_the_schedule_holds_the_sim_at_its_step_and_says_so_once_on_sim_held(cli
     process = start_sim(tmp_path, 'held', time_mode='fast', seed=3)
     held: list[int] = []
     client.create_subscription(Clock, '/sim/held',
-                               lambda m: held.append(m.clock.sec * 10 ** 9 + m.clock.nanosec),
+                               lambda m: held.append(time_to_nanoseconds(m.clock)),
                                LATCHED_QOS)
     try:
         assert wait_until(lambda: client.joint_states, 20.0, client)
-        # Free-running (no controller): a hold 1 s of sim time ahead, then one 0.5 s after a
-        # reset. Each is said once, at the first step at or after its time, and nothing is
-        # stepped after it.
-        hold_ats = [stamp_ns(client.joint_states[-1]) + 1_000_000_000]
+        # Free-running (no controller): a hold 10 s of sim time after the newest state heard
+        # (the sim runs at several times real time, and the first parameter call waits for
+        # the service to be discovered: a hold 1 s ahead was once passed before it was set),
+        # then one 0.5 s after a reset (which waits a second for a controller first). Each
+        # is said once, at the first step at or after its time, and nothing is stepped
+        # after it.
+        hold_ats = [stamp_ns(client.joint_states[-1]) + 10_000_000_000]
         for number in (1, 2):
             if number == 2:
                 reset = client.call(Trigger, '/sim/reset', Trigger.Request())
