@@ -29,7 +29,6 @@ import threading
 import time
 from dataclasses import dataclass
 
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock_type import ClockType
 from rclpy.event_handler import QoSSubscriptionEventType, UnsupportedEventTypeError
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -38,6 +37,7 @@ from rclpy.qos import QoSProfile
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
+from belt_common.taken_by_thread import TakenByThread
 from demo_recorder.episode_check import SimClock, TopicAccount, clock_time_ns
 from demo_recorder.episode_writer import EpisodeWriter
 
@@ -50,19 +50,6 @@ LOST_POLL_PASSES = 10     # passes between looks at DDS's message-lost counts (5
 # The progress that releases the sim at the end of an episode: "everything up to the end of
 # time is taken", so the sim never waits for this recorder until its next episode begins.
 LOCKSTEP_RELEASED_NS = (2 ** 31 - 1) * 1_000_000_000
-
-
-class TakenByIntake(CallbackGroup):
-    """Subscriptions the executor leaves alone: the intake thread takes their messages."""
-
-    def can_execute(self, entity) -> bool:
-        return False
-
-    def beginning_execution(self, entity) -> bool:
-        return False
-
-    def ending_execution(self, entity) -> None:
-        pass
 
 
 @dataclass
@@ -84,7 +71,7 @@ class Intake:
         self.progress_publisher = progress_publisher if sim_start_ns is not None else None
         self.accounts: dict[str, TopicAccount] = {}
         self.paused_s = 0.0       # wall time the intake waited for the writer
-        self._group = TakenByIntake()
+        self._group = TakenByThread()
         self._subscribed: dict[str, _Subscribed] = {}
         self._pending: list = []  # taken, waiting for the /clock that tells their sim time
         self._cut_ns: int | None = None

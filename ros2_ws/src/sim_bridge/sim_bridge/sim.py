@@ -17,6 +17,9 @@ Speaks the UR driver's interface (`/joint_states`, `/force_torque_sensor_broadca
   for too, when it is more than `recorder_window` of sim time behind (`recorder_hold.py`):
   it slows the lockstep down instead of losing messages.
 
+The physics thread takes the controller's commands itself (`command_inbox.py`), in both
+modes; the node's executor keeps the services, the pushes and the recorder's progress.
+
 An episode's events can be put on sim time in advance (`schedule.release_at`,
 `schedule.hold_at`): the gripper lets go, and the sim stops stepping (so `~/evaluate` sees
 that instant), at those steps exactly, not whenever a client's service call gets through.
@@ -44,6 +47,7 @@ from belt_common.messages import matrix_to_pose, seconds_to_nanoseconds, time_me
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
+from sim_bridge.command_inbox import CommandInbox
 from sim_bridge.markers import belt_markers
 from sim_bridge.pushes import PushQueue
 from sim_bridge.recorder_hold import RecorderHold
@@ -102,8 +106,8 @@ class SimNode(AnsweringNode):
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.held_publisher = self.create_publisher(Clock, HELD_TOPIC, LATCHED_QOS)
         self._announced_hold_ns = -1  # sim time of the last hold said on /sim/held
-        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
-                                 COMMAND_QOS)
+        # Taken by the physics thread itself (command_inbox.py), not by the executor.
+        self._commands = CommandInbox(self, COMMAND_TOPIC, COMMAND_QOS, self._on_command)
         self.create_subscription(WrenchStamped, HUMAN_WRENCH_TOPIC, self._on_human_wrench,
                                  LOCKSTEP_QOS)
         self._recorder_hold = RecorderHold(seconds_to_nanoseconds(config.recorder_window),
@@ -122,7 +126,6 @@ class SimNode(AnsweringNode):
         self._answered = True      # the last published state's command has come
         self._stale_answers = 0    # commands still to come for states from before a reset
         self._discarded_command: np.ndarray | None = None  # the last one taken for stale
-        self._command_arrived = threading.Event()
         # Sim times here are integer ns: a comparison must come out the same in every
         # episode, at whatever sim time it runs.
         self._pushes = PushQueue(lockstep=self.time_mode == 'fast')
@@ -178,12 +181,10 @@ class SimNode(AnsweringNode):
                 return
             self._pending_command = command
         self._controller_present = True  # a command proves it: lockstep from now on
-        self._command_arrived.set()
 
     def _reject(self, text: str) -> None:
         self._stats['commands_rejected'] += 1
-        self.get_logger().warn(text, throttle_duration_sec=1.0)
-        self._command_arrived.set()  # a reply all the same: the lockstep need not wait
+        self.get_logger().warn(text, throttle_duration_sec=1.0)  # (a reply all the same)
 
     def _on_human_wrench(self, message: WrenchStamped) -> None:
         force = np.array([message.wrench.force.x, message.wrench.force.y,
@@ -236,7 +237,7 @@ class SimNode(AnsweringNode):
                 self._discarded_command = None
                 self._reset_ns = self._total_steps * self._step_ns
             self._pushes.reset(self._reset_ns)
-        self._command_arrived.set()  # end a lockstep wait on a state from before the reset
+        self._commands.wake()  # end a lockstep wait on a state from before the reset
         self._publish_latched()
         response.success = True
         # The sim time of the episode's first state: in fast mode /joint_states carries it.
@@ -277,7 +278,7 @@ class SimNode(AnsweringNode):
                     self._announce_held()
                     self._stop.wait(0.01)  # until the next reset
                     continue
-                self._command_arrived.clear()
+                self._commands.take()  # what came since the last wait
                 stepped = self._publish_state()
             except Exception:  # noqa: BLE001  (publishing after shutdown: just stop)
                 if not self.context.ok():
@@ -288,15 +289,14 @@ class SimNode(AnsweringNode):
                 # (however long the controller takes to see the reset state).
                 alone_since = offered = time.monotonic()
                 while not self._stop.is_set():
-                    arrived = self._command_arrived.wait(0.1)
+                    arrived = self._commands.wait(0.1)
                     with self._input_lock:
                         commanded = self._pending_command is not None
                     if commanded:
                         break
                     if arrived:
-                        # Set by the reset itself (or a refused command), not by the
+                        # The reset's wake-up itself (or a refused command), not the
                         # episode's first command: keep waiting for that one.
-                        self._command_arrived.clear()
                         continue
                     if time.monotonic() - offered < REOFFER_AFTER:
                         continue
@@ -430,7 +430,7 @@ class SimNode(AnsweringNode):
             self._controller_present = self.count_publishers(COMMAND_TOPIC) > 0
         if not self._controller_present:
             return
-        if not self._command_arrived.wait(self.parameters.config.lockstep_timeout):
+        if not self._commands.wait(self.parameters.config.lockstep_timeout):
             self._stats['lockstep_misses'] += 1
 
     def _markers_due(self) -> bool:
@@ -501,7 +501,7 @@ class SimNode(AnsweringNode):
 
     def destroy_node(self) -> None:
         self._stop.set()
-        self._command_arrived.set()
+        self._commands.wake()
         self._recorder_hold.wake()
         self._thread.join(timeout=2.0)
         self.world.close()
