@@ -3,7 +3,8 @@
 In the fast lockstep the physics thread waits for one command after every state it
 publishes. Delivered by the node's executor, each command woke the executor thread (a wait
 set rebuilt in Python, the message handed over in several more steps) and then the physics
-thread: a third of the sim's CPU, and two thread hand-overs a step. Here the subscription
+thread: that executor thread took 30 % of the sim's CPU, and a step had two thread
+hand-overs instead of one. Here the subscription
 is in a callback group the executor never runs (`TakenByThread`), and the physics thread
 waits on it with a wait set of its own, as the controller's loop waits for joint states.
 A guard condition lets another thread end a wait (a reset, the node's shutdown).
