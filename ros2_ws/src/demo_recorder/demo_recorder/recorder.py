@@ -188,6 +188,10 @@ class RecorderNode(AnsweringNode):
             self._subscribe_available(only=CLOCK_TOPIC)
             while self._intake.sim_clock.newest_ns is None and time.monotonic() < deadline:
                 time.sleep(0.005)
+            if self._intake.sim_clock.newest_ns is not None:
+                # What arrives stamped before it (latched messages) gets its time: the node
+                # clock, set only while recording, may still be at the last episode's end.
+                self._intake.sim_clock.start_ns = self._intake.sim_clock.newest_ns
         self._subscribe_available()
         while self._intake.unmatched() and time.monotonic() < deadline:
             time.sleep(0.01)  # the episode begins once DDS delivers every publisher's data
