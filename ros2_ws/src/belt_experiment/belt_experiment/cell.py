@@ -48,6 +48,7 @@ from belt_experiment.results import (
     correction_while_following,
     failure_reason,
     read_episode_bag,
+    recorded_from_the_start,
 )
 
 RESET_SETTLE = 0.6  # s of sim time after a reset: the controller's 0.5 s wrench tare window
@@ -57,12 +58,6 @@ START_DELAY = 2.0
 POLICY_ANSWER_TIMEOUT = 20.0  # s of wall time for a path (it takes tens of ms)
 POLICY_SERVER_START_TIMEOUT = 120.0  # s of wall time for a (re)started policy_server
 MAX_ATTEMPTS = 3  # an episode whose bag is incomplete is recorded again, at most so often
-# A bag must hold the episode from its reference's start (its first correction is stamped
-# there). The recorder is started after the reset, while sim time runs, and one that
-# matched its ten topics late on a loaded machine began after the start (a Ray cell in
-# CI: the first 0.39 s of corrections missing, and a correction RMS 2 % off). Such an
-# attempt counts as incomplete and is recorded again.
-LATE_START_NS = 10_000_000
 REFUSED = 'refused: the policy gave no path (see logs/policy_server.log)'
 
 
@@ -217,10 +212,9 @@ class Cell:
         client.trigger('/hybrid_controller/stop')
         bag = Path(report['bag'])
         traces = read_episode_bag(bag)
-        if reference is not None:
-            began = traces['correction_ns'][:1]
-            if len(began) == 0 or began[0] > seconds_to_nanoseconds(start) + LATE_START_NS:
-                report = {**report, 'complete': False, 'began_after_the_start': True}
+        if reference is not None and not recorded_from_the_start(traces, start):
+            # Incomplete all the same: recorded again (results.recorded_from_the_start).
+            report = {**report, 'complete': False, 'began_after_the_start': True}
         return {**asdict(spec), 'success': success, 'outcome': outcome,
                 'failure_reason': '' if success else failure_reason(outcome, metrics),
                 'peak_tension_n': float(metrics.get('peak_tension_n', float('nan'))),

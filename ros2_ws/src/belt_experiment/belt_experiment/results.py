@@ -93,6 +93,16 @@ def read_episode_bag(bag: Path) -> dict[str, np.ndarray]:
     return traces
 
 
+def recorded_from_the_start(traces: dict[str, np.ndarray], start_s: float) -> bool:
+    """Whether the bag holds the episode from its reference's start: the controller's first
+    correction, stamped at the start, is in it (within 10 ms). The recorder is started
+    after the reset, while sim time runs; one that matched its topics late on a loaded
+    machine began after the start (a Ray cell in CI: the first 0.39 s of corrections
+    missing, and a correction RMS 2 % off)."""
+    stamps = traces['correction_ns']
+    return len(stamps) > 0 and stamps[0] <= int(round(start_s * 1e9)) + 10_000_000
+
+
 def correction_while_following(traces: dict[str, np.ndarray], start_s: float,
                                release_s: float) -> np.ndarray:
     """The correction (N, 3) m stamped from the reference's start to the release. The

@@ -8,6 +8,7 @@ from belt_experiment.results import (
     correction_size,
     correction_while_following,
     failure_reason,
+    recorded_from_the_start,
     table_row,
     wilson_interval,
 )
@@ -93,3 +94,13 @@ def test_the_correction_is_measured_from_the_references_start_to_the_release():
         # 12.004 up to, not including, 18.0: 2998 steps.
         assert len(following) == 2998
         assert correction_size(following)['correction_max_mm'] == pytest.approx(1.0)
+
+
+def test_a_bag_that_began_after_the_references_start_is_not_from_the_start():
+    stamps = np.arange(12_004_000_000, 18_000_000_001, 2_000_000, dtype=np.int64)
+    traces = {'correction_ns': stamps}
+    assert recorded_from_the_start(traces, 12.004)
+    assert recorded_from_the_start(traces, 12.004 - 3e-10)  # another cell's last bits
+    assert recorded_from_the_start({'correction_ns': stamps[5:]}, 12.004)  # 10 ms late
+    assert not recorded_from_the_start({'correction_ns': stamps[6:]}, 12.004)
+    assert not recorded_from_the_start({'correction_ns': stamps[:0]}, 12.004)  # none at all
