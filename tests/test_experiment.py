@@ -19,7 +19,7 @@ from belt_common.process_graph import executable_path
 from belt_description.config import ConfigError
 from belt_description.task_board import load_task_board
 from belt_experiment.config import default_config_path, load_experiment_config
-from belt_experiment.results import CONDITIONS, read_episode_bag
+from belt_experiment.results import CONDITIONS, CORRECTION_TOPIC, read_episode_bag
 
 TABLE_ROWS = {'demonstration', *CONDITIONS}
 
@@ -182,8 +182,13 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
             # The tension recorded in the bag (read with rosbags) stayed under the belt's
             # limit the whole episode, independently of the evaluator's own peak figure.
             metrics = json.loads((output_dir / 'episodes' / f'{name}.json').read_text())
-            tension = read_episode_bag(Path(episode['bag']))['tension']
-            assert 0.0 <= tension.max() < metrics['metrics']['tension_limit_n'], name
+            traces = read_episode_bag(Path(episode['bag']))
+            assert 0.0 <= traces['tension'].max() < metrics['metrics']['tension_limit_n'], name
+            # The cell's read of the corrections alone: the same samples, and nothing else.
+            corrections = read_episode_bag(Path(episode['bag']), (CORRECTION_TOPIC,))
+            assert len(corrections['correction_ns']) == len(traces['correction_ns']) > 1000
+            np.testing.assert_array_equal(corrections['correction'], traces['correction'])
+            assert len(corrections['tension']) == len(corrections['tool_t']) == 0
     episodes_per_row = np.array([row['episodes'] for row in summary['table']])
     assert np.all(episodes_per_row >= 1)
     page = rendered(output_dir / 'report.html')

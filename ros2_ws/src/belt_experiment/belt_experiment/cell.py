@@ -44,6 +44,7 @@ from belt_common.process_graph import Graph
 from belt_experiment.client import ExperimentClient
 from belt_experiment.config import EpisodeTiming
 from belt_experiment.results import (
+    CORRECTION_TOPIC,
     correction_size,
     correction_while_following,
     failure_reason,
@@ -211,7 +212,7 @@ class Cell:
         report = json.loads(client.trigger('/recorder/stop'))
         client.trigger('/hybrid_controller/stop')
         bag = Path(report['bag'])
-        traces = read_episode_bag(bag)
+        traces = read_episode_bag(bag, (CORRECTION_TOPIC,))  # all the cell reads of it
         if reference is not None and not recorded_from_the_start(traces, start):
             # Incomplete all the same: recorded again (results.recorded_from_the_start).
             report = {**report, 'complete': False, 'began_after_the_start': True}

@@ -60,12 +60,16 @@ def _seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def read_episode_bag(bag: Path) -> dict[str, np.ndarray]:
-    """Tool path, reference, correction and tension of one episode bag (s of sim time)."""
+EPISODE_TOPICS = (TOOL_POSE_TOPIC, REFERENCE_TOPIC, BELT_STATE_TOPIC, CORRECTION_TOPIC)
+
+
+def read_episode_bag(bag: Path, topics: tuple[str, ...] = EPISODE_TOPICS
+                     ) -> dict[str, np.ndarray]:
+    """Tool path, reference, correction and tension of one episode bag (s of sim time); of
+    `topics` only (the others' series empty): each 500 Hz topic costs its deserialization."""
     series: dict[str, list] = {'tool_t': [], 'tool_position': [], 'correction_ns': [],
                                'correction': [], 'tension_t': [], 'tension': []}
     reference = np.zeros((0, 3))
-    topics = (TOOL_POSE_TOPIC, REFERENCE_TOPIC, BELT_STATE_TOPIC, CORRECTION_TOPIC)
     with AnyReader([Path(bag)], default_typestore=_typestore) as reader:
         connections = [c for c in reader.connections if c.topic in topics]
         for connection, _, raw in reader.messages(connections=connections):

@@ -43,7 +43,10 @@ from demo_recorder.episode_writer import EpisodeWriter
 
 CLOCK_TOPIC = '/clock'
 PASS_PERIOD = 0.005       # s between passes: 20 messages a pass at the experiment's rate
-PROGRESS_PERIOD = 0.01    # s between progress messages while /clock advances
+# s between progress messages while /clock advances. The sim waits only for a recorder 0.5 s
+# of sim time behind (its recorder_window), which 50 ms of wall time never are in lockstep;
+# at 10 ms the messages took 12 % of the recorder's CPU, and woke the sim's executor as often.
+PROGRESS_PERIOD = 0.05
 HEARTBEAT_PERIOD = 0.1    # s between progress messages when it does not (still alive)
 PENDING_LIMIT_NS = 1_000_000_000  # the longest a message waits for the /clock that stamps it
 LOST_POLL_PASSES = 10     # passes between looks at DDS's message-lost counts (50 ms)

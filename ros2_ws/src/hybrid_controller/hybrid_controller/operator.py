@@ -16,6 +16,10 @@ zero push: hands off). Disabled, it does not even listen: the 500 Hz tool pose, 
 and belt state are heard from when it is enabled (a reset's 2 s before a reference starts
 are ample for the subscriptions to match), so a cell's uncorrected episodes do not pay for
 a person who keeps their hands off, and the fast lockstep does not wait for their pushes.
+Those three inputs are taken by a thread of the node's own (`belt_common.inbox`), which
+also acts and pushes on sim time; the executor keeps the truth, the reference, the
+parameters and the wall clock's timer. Half of the operator's CPU had gone to the executor
+waking for each of the 1500 samples a second of sim time.
 
 On the wall clock it acts `rate_hz` times a second on the newest of what it sees. On sim
 time (`use_sim_time`, the simulator's fast lockstep) it acts at every tick of
@@ -31,6 +35,7 @@ its node clock there, so it does not hear /clock either.
 from __future__ import annotations
 
 import json
+import threading
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
@@ -38,6 +43,7 @@ from nav_msgs.msg import Path
 from std_msgs.msg import String
 
 from belt_common.answering_node import AnsweringNode
+from belt_common.inbox import Inbox
 from belt_common.messages import time_to_nanoseconds
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
@@ -90,8 +96,13 @@ class OperatorNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__(NODE)
+        # The inputs' thread and the executor's callbacks share the person's state.
+        self._state_lock = threading.Lock()
+        self._inputs = Inbox(self)
+        self._listening = False
+        self._stop = threading.Event()
         self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS, build_config,
-                                         apply=lambda config: self._listen(config.enabled))
+                                         apply=lambda _: self._inputs.wake())
         config = self.parameters.config
         self.intention_kind = config.intention
         self.board = load_task_board()
@@ -107,8 +118,9 @@ class OperatorNode(AnsweringNode):
                                                       STATE_PUBLISHER_QOS)
         self.intended_publisher = self.create_publisher(Vector3Stamped, '~/intended_correction',
                                                         STATE_PUBLISHER_QOS)
-        self.create_subscription(String, TRUTH_TOPIC, self._on_truth, LATCHED_QOS)
-        self.create_subscription(Path, config.reference_topic, self._on_reference, LATCHED_QOS)
+        self.create_subscription(String, TRUTH_TOPIC, self._locked(self._on_truth), LATCHED_QOS)
+        self.create_subscription(Path, config.reference_topic, self._locked(self._on_reference),
+                                 LATCHED_QOS)
         # The belt's pull the person's hand feels: its tension (z of the sim's belt state).
         self._tension = 0.0
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -121,37 +133,62 @@ class OperatorNode(AnsweringNode):
         self._next_tick_ns: int | None = None
         self._tools, self._corrections, self._tensions = (StampedSamples(), StampedSamples(),
                                                           StampedSamples())
-        self._input_subscriptions: list = []
         self._listen(config.enabled)
+        self._inputs_thread = threading.Thread(target=self._take_inputs, name='operator_inputs',
+                                               daemon=True)
+        self._inputs_thread.start()
         if not self.sim_time:
-            self.create_timer(1.0 / config.rate_hz,
-                              lambda: self._update(self.get_clock().now().nanoseconds))
+            self.create_timer(1.0 / config.rate_hz, self._on_timer)
         self.get_logger().info('waiting for the simulator truth on ' + TRUTH_TOPIC)
+
+    def _take_inputs(self) -> None:
+        """The inputs' thread: (un)subscribe as `enabled` says, and take what comes."""
+        while not self._stop.is_set():
+            self._listen(self.parameters.config.enabled)
+            self._inputs.wait(0.1)
 
     def _listen(self, enabled: bool) -> None:
         """Hear the tool, the correction and the tension while enabled, and nothing of them
-        otherwise."""
-        if enabled == bool(self._input_subscriptions):
+        otherwise (in the inputs' thread, or before it starts)."""
+        if enabled == self._listening:
             return
-        for subscription in self._input_subscriptions:
-            self.destroy_subscription(subscription)
-        self._input_subscriptions = []
-        # What was heard before is not this stretch's: the ticks start again on the first
-        # tool pose heard (on the same grid), with the samples from then on.
-        self._tools.clear(), self._corrections.clear(), self._tensions.clear()
-        self._next_tick_ns = None
-        self._tool = None
-        self._correction, self._correction_time = None, -np.inf
+        self._inputs.unsubscribe_all()
+        with self._state_lock:
+            # What was heard before is not this stretch's: the ticks start again on the
+            # first tool pose heard (on the same grid), with the samples from then on.
+            self._tools.clear(), self._corrections.clear(), self._tensions.clear()
+            self._next_tick_ns = None
+            self._tool = None
+            self._correction, self._correction_time = None, -np.inf
+        self._listening = enabled
         if not enabled:
             return
         inputs_qos = LOCKSTEP_QOS if self.sim_time else STATE_SUBSCRIBER_QOS
-        self._input_subscriptions = [
-            self.create_subscription(PoseStamped, '/hybrid_controller/tool_pose',
-                                     self._on_tool, inputs_qos),
-            self.create_subscription(Vector3Stamped, '/hybrid_controller/correction',
-                                     self._on_correction, inputs_qos),
-            self.create_subscription(Vector3Stamped, BELT_STATE_TOPIC, self._on_belt_state,
-                                     inputs_qos)]
+        # A take hands over the correction and the tension before the tool pose that may
+        # end a tick (TICK_LAG_NS covers the other order too). Only a tool pose wakes the
+        # thread: a tick is acted at on one, and the three come at the same 500 Hz.
+        self._inputs.subscribe(Vector3Stamped, '/hybrid_controller/correction', inputs_qos,
+                               self._locked(self._on_correction), wakes=False)
+        self._inputs.subscribe(Vector3Stamped, BELT_STATE_TOPIC, inputs_qos,
+                               self._locked(self._on_belt_state), wakes=False)
+        self._inputs.subscribe(PoseStamped, '/hybrid_controller/tool_pose', inputs_qos,
+                               self._locked(self._on_tool))
+
+    def _locked(self, callback):
+        def locked(message) -> None:
+            with self._state_lock:
+                callback(message)
+        return locked
+
+    def _on_timer(self) -> None:
+        with self._state_lock:
+            self._update(self.get_clock().now().nanoseconds)
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        self._inputs.wake()
+        self._inputs_thread.join(timeout=2.0)
+        super().destroy_node()
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

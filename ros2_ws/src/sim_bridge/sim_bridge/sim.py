@@ -17,7 +17,7 @@ Speaks the UR driver's interface (`/joint_states`, `/force_torque_sensor_broadca
   for too, when it is more than `recorder_window` of sim time behind (`recorder_hold.py`):
   it slows the lockstep down instead of losing messages.
 
-The physics thread takes the controller's commands itself (`command_inbox.py`), in both
+The physics thread takes the controller's commands itself (`belt_common.inbox`), in both
 modes; the node's executor keeps the services, the pushes and the recorder's progress.
 
 An episode's events can be put on sim time in advance (`schedule.release_at`,
@@ -43,11 +43,11 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from belt_common.answering_node import AnsweringNode
+from belt_common.inbox import Inbox
 from belt_common.messages import matrix_to_pose, seconds_to_nanoseconds, time_message
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
-from sim_bridge.command_inbox import CommandInbox
 from sim_bridge.markers import belt_markers
 from sim_bridge.pushes import PushQueue
 from sim_bridge.recorder_hold import RecorderHold
@@ -106,8 +106,9 @@ class SimNode(AnsweringNode):
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.held_publisher = self.create_publisher(Clock, HELD_TOPIC, LATCHED_QOS)
         self._announced_hold_ns = -1  # sim time of the last hold said on /sim/held
-        # Taken by the physics thread itself (command_inbox.py), not by the executor.
-        self._commands = CommandInbox(self, COMMAND_TOPIC, COMMAND_QOS, self._on_command)
+        # Taken by the physics thread itself (belt_common.inbox), not by the executor.
+        self._commands = Inbox(self)
+        self._commands.subscribe(Float64MultiArray, COMMAND_TOPIC, COMMAND_QOS, self._on_command)
         self.create_subscription(WrenchStamped, HUMAN_WRENCH_TOPIC, self._on_human_wrench,
                                  LOCKSTEP_QOS)
         self._recorder_hold = RecorderHold(seconds_to_nanoseconds(config.recorder_window),
