@@ -2,7 +2,10 @@
 Ray actors of a local Ray cluster give the same outcomes and tensions, and their bags and
 records end up in the run's directory."""
 
+import ast
 import json
+import os
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -35,15 +38,25 @@ def planned(tmp_path_factory):
 
 def run_on(pool_type, experiment, run_dir: Path, **options) -> dict[str, dict]:
     settings = replace(experiment.cell_settings(), run_dir=run_dir)
-    records, failures = {}, []
+    records, failures, policies = {}, [], {}
 
     def on_message(message):
         if message[0] == 'episode':
             records[message[2]['id']] = {**message[2], 'cell': message[1]}
         elif message[0] == 'failed':
             failures.append(message)
+        elif message[0] == 'up':  # the cell's nodes run now, until its episodes are done
+            pids = ast.literal_eval(re.search(r'\(pids (\{.*?\})\)', message[2]).group(1))
+            policies.update({(message[1], name): os.sched_getscheduler(pid)
+                             for name, pid in pids.items()})
     pool_type(settings, **options).run(list(SPECS), on_message)
     assert not failures, failures
+    # Cells sharing the cores: every node of each under SCHED_BATCH (woken, it does not
+    # preempt another cell's); a cell alone: normal scheduling.
+    cells = {record['cell'] for record in records.values()}
+    assert {cell for cell, _ in policies} == cells and len(policies) >= 4 * len(cells)
+    expected = os.SCHED_BATCH if len(cells) > 1 else os.SCHED_OTHER
+    assert set(policies.values()) == {expected}, policies
     return records
 
 

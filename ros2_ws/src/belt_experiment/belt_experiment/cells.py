@@ -77,10 +77,33 @@ def domain_base() -> int:
 SINGLE_THREADED = {'OMP_NUM_THREADS': '1', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
 
 
-def _enter_cell_environment(domain: int) -> None:
-    """The environment this process's cell's nodes inherit (before rclpy.init)."""
+def _enter_cell_environment(domain: int, shares_cores: bool) -> None:
+    """The environment and the scheduling this process's cell's nodes inherit (before
+    rclpy.init, and in the thread that starts them). `shares_cores`: other cells run on
+    this machine's cores too (a cell alone keeps normal scheduling)."""
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     os.environ.update(SINGLE_THREADED)
+    if shares_cores:
+        _schedule_as_batch()
+
+
+def _schedule_as_batch() -> None:
+    """Run this thread, and the processes it starts, under Linux's SCHED_BATCH.
+
+    A cell's nodes hand each sim step on to one another: the sim to the controller, the
+    operator and the recorder, and back. When cells share the cores, each node so woken
+    would preempt whatever node of another cell runs on its core, costing both of them a
+    context switch and their caches; under SCHED_BATCH it waits until that one blocks or
+    its slice ends, which in a lockstep is soon. The same share of the CPU (nice 0). Two
+    cells on two cores finished the same episodes in 12 % less time (median of 11 pairs
+    against normal scheduling, docs/BENCHMARKS.md). A cell alone is not helped: its woken
+    node mostly finds an idle core, and it may wait behind its own helpers. Elsewhere than
+    Linux, or refused: normal scheduling.
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
 
 
 def _describe(error: BaseException) -> str:
@@ -112,9 +135,10 @@ def _run_cell(settings: CellSettings, index: int, specs: Iterable[EpisodeSpec],
         report(('done', index, ''))
 
 
-def _worker_main(settings: CellSettings, index: int, domain: int, tasks, results) -> None:
+def _worker_main(settings: CellSettings, index: int, domain: int, shares_cores: bool,
+                 tasks, results) -> None:
     """A local worker process: one cell on ROS domain `domain`."""
-    _enter_cell_environment(domain)
+    _enter_cell_environment(domain, shares_cores)
 
     def specs():
         while (spec := tasks.get()) is not None:
@@ -139,8 +163,8 @@ class LocalCells:
         for _ in range(self.count):
             tasks.put(None)
         workers = [context.Process(target=_worker_main, name=f'cell_{index}',
-                                   args=(self.settings, index, domain_base() + index, tasks,
-                                         results))
+                                   args=(self.settings, index, domain_base() + index,
+                                         self.count > 1, tasks, results))
                    for index in range(self.count)]
         for worker in workers:
             worker.start()
@@ -173,7 +197,7 @@ class CellActor:
 
     def __init__(self, settings: CellSettings, index: int, domain: int,
                  inputs: dict[str, bytes] | None) -> None:
-        _enter_cell_environment(domain)
+        _enter_cell_environment(domain, shares_cores=True)  # a node's actors share its cores
         self.index, self.local = index, inputs is not None
         self.work, self.keep_work = None, False
         if self.local:
