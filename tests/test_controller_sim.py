@@ -312,17 +312,21 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         ros_node.create_subscription(JointState, '/joint_states', on_state,
                                      STATE_PUBLISHER_QOS)
         robot.wait_for_state()
+        # The controller hears the reference topic before the stamp is chosen: matched late
+        # (discovery in a loaded CI run), the latched reference would arrive after its stamp
+        # and start at once, late, by the design of a stamp in the past.
+        assert wait_until(lambda: robot.reference.get_subscription_count() > 0, 30.0, ros_node)
         robot.spin(1.0)
         started_wall = time.monotonic()
         first_stamp = stamps[-1]
-        start_ns = first_stamp + 1_000_000_000  # a second of sim time ahead
+        start_ns = first_stamp + 2_000_000_000  # two seconds of sim time ahead
         trajectory = joint_path_to_message(plan.path, tuple(robot.names))
         trajectory.header.stamp.sec, trajectory.header.stamp.nanosec = divmod(start_ns, 10 ** 9)
         robot.reference.publish(trajectory)
         goal = plan.gripper_poses[-1][:3, 3]
         # Until the sim has run the path's duration plus two seconds, in sim time.
         deadline = time.monotonic() + 120.0
-        while (stamps[-1] - first_stamp) * 1e-9 < plan.path.duration + 3.0:
+        while (stamps[-1] - first_stamp) * 1e-9 < plan.path.duration + 4.0:
             robot.spin(0.2)
             assert time.monotonic() < deadline, 'sim time stopped advancing'
         wall = time.monotonic() - started_wall
@@ -338,10 +342,15 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         # duration after it (started a second early or late, the tool would be 10 mm off).
         before = [p for s, p in tool.items() if start_ns - 200_000_000 <= s < start_ns]
         assert np.max(np.linalg.norm(np.array(before) - before[0], axis=1)) < 2e-4
+        taken = [line for line in (tmp_path / 'controller.log').read_text().splitlines()
+                 if 'new reference' in line]
+        assert len(taken) == 1 and 'starting at' in taken[0], taken  # before its stamp
+        moved_ns = next(s for s, p in tool.items() if np.linalg.norm(p - before[0]) > 5e-4)
         half = start_ns + int(plan.path.duration / 2 * 1e9)
         at_half = tool[min(tool, key=lambda s: abs(s - half))]
         middle = planner.kinematics.frame_pose(plan.path.sample(plan.path.duration / 2))
-        assert np.linalg.norm(at_half - middle[:3, 3]) < 5e-3
+        assert np.linalg.norm(at_half - middle[:3, 3]) < 5e-3, \
+            f'moved {(moved_ns - start_ns) * 1e-9:+.3f} s after the stamp; {taken[0]}'
         simulated = (stamps[-1] - first_stamp) * 1e-9
         print(f'lockstep: {simulated:.1f} s simulated in {wall:.1f} s wall '
               f'({simulated / wall:.2f} x real time)')
