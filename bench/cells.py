@@ -9,6 +9,11 @@ process with its graph on a ROS domain of its own. Reports the episodes per minu
 time of both, the speed-up of two cells over one (the in-run baseline), and whether both
 gave identical outcomes and tensions (to 1e-9 relative). The load average is reported
 beside them.
+
+`--rounds 2` runs them again in the other order (one, two, two, one): this machine's speed
+drifts by tens of per cent within an hour, and the alternation cancels a steady drift. The
+figures are then over all the runs (the speed-up: the one-cell runs' total time over the
+two-cell runs'), with each run's time beside them; every run is compared with the first.
 """
 
 from __future__ import annotations
@@ -64,24 +69,40 @@ def largest_difference(one: dict, two: dict) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--json', type=Path, required=True)
+    parser.add_argument('--rounds', type=int, default=1,
+                        help='rounds of one and two cells, in alternating order (default 1)')
     args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error('--rounds must be at least 1')
     work = Path(tempfile.mkdtemp(prefix='bench_cells_'))
     run = Run(work / 'run', 'quick', False, HeldOut(201, 1))
     experiment = Experiment(load_experiment_config(), 'quick', run, HeldOut(201, 1), Cells(1))
     for stage in ('identify', 'offline_paths'):
         run.mark(stage, 'done', 0.0, artefacts=getattr(experiment, stage)())
     load_before = os.getloadavg()
-    one, one_s = timed(experiment, work / 'one', 1)
-    two, two_s = timed(experiment, work / 'two', 2)
+    runs: dict[int, list[tuple[dict, float]]] = {1: [], 2: []}
+    for round_index in range(args.rounds):
+        for count in ((1, 2) if round_index % 2 == 0 else (2, 1)):
+            records, seconds = timed(experiment, work / f'round{round_index}_{count}', count)
+            runs[count].append((records, seconds))
+            print(f'[bench] round {round_index + 1} of {args.rounds}: {count} cell(s), '
+                  f'{len(records)} episodes in {seconds:.1f} s', flush=True)
+    one_s, two_s = (sum(seconds for _, seconds in runs[count]) for count in (1, 2))
+    first = runs[1][0][0]
+    others = [records for count in (1, 2) for records, _ in runs[count]][1:]
+    difference = max(largest_difference(first, records) for records in others)
     figures = {
         'episodes': len(SPECS),
-        'episodes_per_min_1': round(60.0 * len(one) / one_s, 2),
-        'episodes_per_min_2': round(60.0 * len(two) / two_s, 2),
+        'rounds': args.rounds,
+        'episodes_per_min_1': round(60.0 * len(SPECS) * args.rounds / one_s, 2),
+        'episodes_per_min_2': round(60.0 * len(SPECS) * args.rounds / two_s, 2),
         'speedup_2_cells': round(one_s / two_s, 3),
-        'identical': (all(one[s.id]['success'] == two[s.id]['success'] for s in SPECS)
-                      and largest_difference(one, two) <= 1e-9),
-        'largest_relative_difference': largest_difference(one, two),
-        'wall_s_1': round(one_s, 1), 'wall_s_2': round(two_s, 1),
+        'identical': (all(first[s.id]['success'] == records[s.id]['success']
+                          for records in others for s in SPECS) and difference <= 1e-9),
+        'largest_relative_difference': difference,
+        'wall_s_1': round(one_s / args.rounds, 1), 'wall_s_2': round(two_s / args.rounds, 1),
+        'wall_s_1_runs': [round(seconds, 1) for _, seconds in runs[1]],
+        'wall_s_2_runs': [round(seconds, 1) for _, seconds in runs[2]],
         'load_average_before': [round(x, 2) for x in load_before],
         'load_average_after': [round(x, 2) for x in os.getloadavg()],
         'cpus': len(os.sched_getaffinity(0)),

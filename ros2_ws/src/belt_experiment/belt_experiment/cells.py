@@ -62,7 +62,9 @@ class CellSettings:
 
 
 def default_cell_count() -> int:
-    """A cell keeps about one core busy (the sim and the controller take turns)."""
+    """One cell per core the process may use: a cell keeps about 1.25 cores busy (the sim
+    and the controller take turns; the recorder, the operator and the client run beside
+    them), so fewer cells leave a core idle and more only share the same cores."""
     return max(1, len(os.sched_getaffinity(0)))
 
 
