@@ -324,7 +324,8 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         trajectory.header.stamp.sec, trajectory.header.stamp.nanosec = divmod(start_ns, 10 ** 9)
         robot.reference.publish(trajectory)
         goal = plan.gripper_poses[-1][:3, 3]
-        # Until the sim has run the path's duration plus two seconds, in sim time.
+        # Until the sim has run two seconds past the path's end (it starts two seconds in),
+        # in sim time.
         deadline = time.monotonic() + 120.0
         while (stamps[-1] - first_stamp) * 1e-9 < plan.path.duration + 4.0:
             robot.spin(0.2)
