@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from bc_policy.metrics import distance_to_polyline
+from belt_common.joint_path import JointPath
 from belt_common.kinematics import IkOptions, Kinematics
 from belt_common.messages import joint_path_to_message, time_to_nanoseconds
 from belt_common.process_graph import NodeProcess
@@ -312,11 +313,21 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         ros_node.create_subscription(JointState, '/joint_states', on_state,
                                      STATE_PUBLISHER_QOS)
         robot.wait_for_state()
-        # The controller hears the reference topic before the stamp is chosen: matched late
-        # (discovery in a loaded CI run), the latched reference would arrive after its stamp
-        # and start at once, late, by the design of a stamp in the past.
-        assert wait_until(lambda: robot.reference.get_subscription_count() > 0, 30.0, ros_node)
-        robot.spin(1.0)
+        # The reference under test goes over a pair known to be matched at both ends: matched
+        # late (discovery in a loaded CI run), a latched reference arrives after its stamp and
+        # starts at once, late, by the design of a stamp in the past. The publisher seeing the
+        # controller is one end only (CI: a reference stamped 2 s ahead still came late), so
+        # first a probe the controller takes: hold where the arm stands, from now.
+        controller_log = tmp_path / 'controller.log'
+
+        def references_taken():
+            return [line for line in controller_log.read_text().splitlines()
+                    if 'new reference' in line]
+        start = plan.path.positions[0]
+        hold = JointPath(np.array([0.0, 0.5]), np.array([start, start]))
+        robot.reference.publish(joint_path_to_message(hold, tuple(robot.names)))
+        assert wait_until(lambda: len(references_taken()) == 1, 30.0, ros_node), \
+            'the controller never took the probe'
         started_wall = time.monotonic()
         first_stamp = stamps[-1]
         start_ns = first_stamp + 2_000_000_000  # two seconds of sim time ahead
@@ -338,15 +349,17 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         # The mean of the last half second of sim time: the admittance jitters with the
         # sensor's 2 N of noise.
         final = np.mean([p for s, p in tool.items() if s > stamps[-1] - 500_000_000], axis=0)
-        assert np.linalg.norm(final - goal) < 2e-3, (tmp_path / 'controller.log').read_text()
+        before = [p for s, p in tool.items() if start_ns - 200_000_000 <= s < start_ns]
+        moved_ns = next(s for s, p in tool.items() if np.linalg.norm(p - before[0]) > 5e-4)
+        taken = references_taken()[1:]  # after the probe
+        assert np.linalg.norm(final - goal) < 2e-3, \
+            (f'{np.linalg.norm(final - goal) * 1e3:.1f} mm from the goal; moved '
+             f'{(moved_ns - start_ns) * 1e-9:+.3f} s after the stamp; {taken}; '
+             + controller_log.read_text()[-3000:])
         # Held at the start until the stamp; half way along the path half the path's
         # duration after it (started a second early or late, the tool would be 10 mm off).
-        before = [p for s, p in tool.items() if start_ns - 200_000_000 <= s < start_ns]
         assert np.max(np.linalg.norm(np.array(before) - before[0], axis=1)) < 2e-4
-        taken = [line for line in (tmp_path / 'controller.log').read_text().splitlines()
-                 if 'new reference' in line]
         assert len(taken) == 1 and 'starting at' in taken[0], taken  # before its stamp
-        moved_ns = next(s for s, p in tool.items() if np.linalg.norm(p - before[0]) > 5e-4)
         half = start_ns + int(plan.path.duration / 2 * 1e9)
         at_half = tool[min(tool, key=lambda s: abs(s - half))]
         middle = planner.kinematics.frame_pose(plan.path.sample(plan.path.duration / 2))
