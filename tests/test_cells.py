@@ -85,9 +85,10 @@ def test_one_cell_two_cells_and_ray_give_the_same_episodes(planned, tmp_path):
         assert same(outcomes[0], outcomes[1]) and same(outcomes[0], outcomes[2]), \
             (spec.id, outcomes)
         # Every step waited for its command and its push: none was taken without.
-        for records in (one, two, on_ray):
+        for run, records in (('one', one), ('two', two), ('ray', on_ray)):
             metrics = records[spec.id]['metrics']
-            assert metrics['lockstep_misses'] == 0 and metrics['human_lockstep_misses'] == 0
+            assert metrics['lockstep_misses'] == 0 and metrics['human_lockstep_misses'] == 0, \
+                (run, spec.id, records[spec.id]['cell'], metrics)
     # Two cells ran the two episodes, one each (each started its own graph on its domain).
     assert {record['cell'] for record in two.values()} == {0, 1}
     assert {record['cell'] for record in on_ray.values()} == {0, 1}

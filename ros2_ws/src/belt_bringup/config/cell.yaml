@@ -15,8 +15,11 @@ sim:
     friction_spread: 0.1
     # Two cells on two cores: a controller or operator may wait for the CPU far longer than
     # the default 50 ms, and a step taken without its command or push would make the
-    # episode depend on the load. A dead node is seen by the graph's watch instead.
-    lockstep_timeout: 2.0
+    # episode depend on the load. Nor is 2 s enough: a command or push lost on its way
+    # (all are reliable) is sent again on its publisher's heartbeat, every 3 s by Fast
+    # DDS's default, and the ones after it wait for it (CI: one push missed in an episode,
+    # under load). A dead node is seen by the graph's watch instead.
+    lockstep_timeout: 10.0
 hybrid_controller:
   ros__parameters:
     use_sim_time: true

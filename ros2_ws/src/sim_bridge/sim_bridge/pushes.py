@@ -44,6 +44,15 @@ class PushQueue:
         self._arrived.set()
         return True
 
+    def wake(self) -> None:
+        """End a wait now (the node's shutdown: `wait_until_due` then sees its stop)."""
+        self._arrived.set()
+
+    def newest_due_ns(self) -> int | None:
+        """When the newest push held is due (None: none since the reset)."""
+        with self._lock:
+            return self._pushes[-1][0] if self._pushes else None
+
     def due(self, step_ns: int, timeout_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
         """(force, torque) due at `step_ns`, or None (none due, or the one due is more than
         `timeout_ns` old: the person let go)."""

@@ -422,9 +422,16 @@ class SimNode(AnsweringNode):
 
     def _wait_for_push(self) -> None:
         """Fast mode, once a person pushes: every push due by the next step."""
-        if not self._pushes.wait_until_due((self._total_steps + 1) * self._step_ns,
-                                           self.parameters.config.lockstep_timeout, self._stop):
+        step_ns, timeout = (self._total_steps + 1) * self._step_ns, \
+            self.parameters.config.lockstep_timeout
+        if not self._pushes.wait_until_due(step_ns, timeout, self._stop):
             self._stats['human_lockstep_misses'] += 1
+            newest = self._pushes.newest_due_ns()
+            self.get_logger().warn(
+                f'no push due by {step_ns * 1e-9:.3f} s came within {timeout:g} s (the newest '
+                f'is due at {"none" if newest is None else f"{newest * 1e-9:.3f} s"}): '
+                'stepping on without the person, whose pushes are not waited for again until '
+                'the next one comes', throttle_duration_sec=1.0)
 
     def _lockstep(self) -> None:
         if self._total_steps % PUBLISHER_CHECK_PERIOD == 1:
@@ -433,6 +440,10 @@ class SimNode(AnsweringNode):
             return
         if not self._commands.wait(self.parameters.config.lockstep_timeout):
             self._stats['lockstep_misses'] += 1
+            self.get_logger().warn(
+                f'no command for the state of {self._total_steps * self._step_ns * 1e-9:.3f} s '
+                f'within {self.parameters.config.lockstep_timeout:g} s: stepping on with the '
+                'last one', throttle_duration_sec=1.0)
 
     def _markers_due(self) -> bool:
         marker_rate_hz = self.parameters.config.marker_rate_hz
@@ -503,6 +514,7 @@ class SimNode(AnsweringNode):
     def destroy_node(self) -> None:
         self._stop.set()
         self._commands.wake()
+        self._pushes.wake()
         self._recorder_hold.wake()
         self._thread.join(timeout=2.0)
         self.world.close()

@@ -2,6 +2,7 @@
 and the lockstep's wait for the push that is due (pure, milliseconds)."""
 
 import threading
+import time
 
 import numpy as np
 
@@ -44,6 +45,21 @@ def test_the_lockstep_waits_for_the_push_that_is_due_and_gives_up_on_a_silent_pu
     assert queue.wait_until_due(70 * MS, 5.0, stop)         # not waited for again...
     queue.add(80 * MS, force(3.0), np.zeros(3))
     assert not queue.wait_until_due(90 * MS, 0.02, stop)    # ...until its next push
+
+
+def test_a_wake_with_the_stop_set_ends_a_long_wait_at_once():
+    queue, stop = PushQueue(lockstep=True), threading.Event()
+    queue.reset(0)
+    queue.add(40 * MS, force(1.0), np.zeros(3))
+    assert queue.newest_due_ns() == 40 * MS
+
+    def shut_down():
+        stop.set()
+        queue.wake()
+    threading.Timer(0.05, shut_down).start()
+    began = time.monotonic()
+    assert queue.wait_until_due(50 * MS, 30.0, stop)  # not a miss: the node is stopping
+    assert time.monotonic() - began < 1.0
 
 
 def test_on_the_wall_clock_nothing_is_waited_for():
