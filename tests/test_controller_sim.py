@@ -71,10 +71,6 @@ class Robot:
             rclpy.spin_once(self.node, timeout_sec=0.1)
         assert self.states, 'the simulator never published /joint_states'
 
-    def tool_positions(self, since=-np.inf):
-        return np.array([self.kinematics.frame_pose(q)[:3, 3] for t, q in self.states
-                         if t >= since])
-
     def recent_tool_positions(self, seconds):
         """The tool's positions over the last `seconds` before the newest state, by the sim's
         stamps: never empty, however late the test process heard them."""
@@ -116,20 +112,30 @@ def graph(request, ros_node, tmp_path):
     assert codes == [0] * len(nodes), [(n.executable, c) for n, c in zip(nodes, codes)]
 
 
+# In the fast lockstep on sim time, and waited for by the sim's stamps: on the wall clock a
+# controller starved of the CPU holds on stale joint states, and a test process behind on
+# the states judges an older one the last (a CI run: 3.8 mm from the goal, the controller
+# held once on a state 10.3 ms old).
+@pytest.mark.graph({'time_mode': 'fast', 'lockstep_timeout': 2.0}, {'use_sim_time': True}, [])
 def test_the_tool_tracks_a_planned_path_with_no_push(graph):
     robot, logs = graph
     planner = OfflinePlanner(load_planner_config())
     plan = planner.plan(planner.kinematics.config.home)
     assert plan.success
     robot.spin(1.0)
-    started = time.monotonic()
+    published_ns = robot.state_stamps[-1]
     robot.reference.publish(joint_path_to_message(plan.path, tuple(robot.names)))
-    # Load-induced holds (stale inputs) pause the reference, so allow for some.
-    robot.spin(plan.path.duration + 5.0)
-    measured = robot.tool_positions(since=started)
+    deadline = time.monotonic() + 120.0  # in lockstep on a slow machine
+    while robot.state_stamps[-1] < published_ns + int((plan.path.duration + 3.0) * 1e9):
+        robot.spin(0.2)
+        assert time.monotonic() < deadline, 'sim time stopped advancing'
+    measured = np.array([robot.kinematics.frame_pose(q)[:3, 3] for stamp, (_, q)
+                         in zip(robot.state_stamps, robot.states) if stamp >= published_ns])
     planned = plan.gripper_poses[:, :3, 3]
     deviation = distance_to_polyline(measured, planned)
-    assert np.linalg.norm(measured[-1] - planned[-1]) < 2e-3, (logs / 'controller.log').read_text()
+    # The last half second's mean: the admittance jitters with the sensor's 2 N of noise.
+    final = robot.recent_tool_positions(0.5).mean(axis=0)
+    assert np.linalg.norm(final - planned[-1]) < 2e-3, (logs / 'controller.log').read_text()
     assert np.sqrt(np.mean(deviation ** 2)) < 2e-3
     # It did travel the path (start to goal: 41 mm).
     assert np.linalg.norm(measured[0] - planned[-1]) > 0.03
