@@ -356,11 +356,13 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         # sensor's 2 N of noise.
         final = np.mean([p for s, p in tool.items() if s > stamps[-1] - 500_000_000], axis=0)
         before = [p for s, p in tool.items() if start_ns - 200_000_000 <= s < start_ns]
-        moved_ns = next(s for s, p in tool.items() if np.linalg.norm(p - before[0]) > 5e-4)
+        moved_ns = next((s for s, p in tool.items() if np.linalg.norm(p - before[0]) > 5e-4),
+                        None)
+        moved = ('never moved' if moved_ns is None else
+                 f'moved {(moved_ns - start_ns) * 1e-9:+.3f} s after the stamp')
         taken = references_taken()[1:]  # after the probe
         assert np.linalg.norm(final - goal) < 2e-3, \
-            (f'{np.linalg.norm(final - goal) * 1e3:.1f} mm from the goal; moved '
-             f'{(moved_ns - start_ns) * 1e-9:+.3f} s after the stamp; {taken}; '
+            (f'{np.linalg.norm(final - goal) * 1e3:.1f} mm from the goal; {moved}; {taken}; '
              + controller_log.read_text()[-3000:])
         # Held at the start until the stamp; half way along the path half the path's
         # duration after it (started a second early or late, the tool would be 10 mm off).
@@ -369,8 +371,7 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
         half = start_ns + int(plan.path.duration / 2 * 1e9)
         at_half = tool[min(tool, key=lambda s: abs(s - half))]
         middle = planner.kinematics.frame_pose(plan.path.sample(plan.path.duration / 2))
-        assert np.linalg.norm(at_half - middle[:3, 3]) < 5e-3, \
-            f'moved {(moved_ns - start_ns) * 1e-9:+.3f} s after the stamp; {taken[0]}'
+        assert np.linalg.norm(at_half - middle[:3, 3]) < 5e-3, f'{moved}; {taken[0]}'
         simulated = (stamps[-1] - first_stamp) * 1e-9
         print(f'lockstep: {simulated:.1f} s simulated in {wall:.1f} s wall '
               f'({simulated / wall:.2f} x real time)')

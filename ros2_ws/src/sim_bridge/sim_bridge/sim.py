@@ -422,8 +422,8 @@ class SimNode(AnsweringNode):
 
     def _wait_for_push(self) -> None:
         """Fast mode, once a person pushes: every push due by the next step."""
-        step_ns, timeout = (self._total_steps + 1) * self._step_ns, \
-            self.parameters.config.lockstep_timeout
+        step_ns = (self._total_steps + 1) * self._step_ns
+        timeout = self.parameters.config.lockstep_timeout
         if not self._pushes.wait_until_due(step_ns, timeout, self._stop):
             self._stats['human_lockstep_misses'] += 1
             newest = self._pushes.newest_due_ns()
