@@ -10,6 +10,13 @@ time of both, the speed-up of two cells over one (the in-run baseline), and whet
 gave identical outcomes and tensions (to 1e-9 relative). The load average is reported
 beside them.
 
+The machine's own ceiling, measured in the same run: before each cells run, a pure-Python
+loop is timed alone and as two copies at once, three times (`machine_speedup_2`: twice
+the time alone over the time of the pair). A virtual machine's two cores need not give
+twice one core's work (this one's gave 1.2-2.1 from one minute to the next), and two cells
+cannot beat what two independent processes get; `cells_over_machine` is the cells'
+speed-up over that ceiling.
+
 `--rounds 2` runs them again in the other order (one, two, two, one): this machine's speed
 drifts by tens of per cent within an hour, and the alternation cancels a steady drift. The
 figures are then over all the runs (the speed-up: the one-cell runs' total time over the
@@ -20,6 +27,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -32,6 +41,10 @@ from belt_experiment.cells import LocalCells
 from belt_experiment.config import load_experiment_config
 from belt_experiment.experiment import Cells, Experiment
 from belt_experiment.run import HeldOut, Run
+
+# About 2 s of one core's pure-Python work: the kind of work the cells' nodes do.
+SPIN = 'x = 0\nfor i in range(15_000_000):\n    x += i\n'
+PROBES = 3  # alone-then-pair measurements before each cells run
 
 SPECS = [EpisodeSpec(f'bench_{seed}', 'human' if i % 2 else 'offline', seed, i,
                      operator=bool(i % 2)) for i, seed in enumerate(range(201, 209))]
@@ -52,6 +65,24 @@ def timed(experiment: Experiment, run_dir: Path, count: int) -> tuple[dict, floa
     if failures:
         raise SystemExit(f'cells failed: {failures}')
     return records, elapsed
+
+
+def spin_seconds(copies: int) -> float:
+    """Wall seconds until `copies` processes of SPIN started at once have all finished."""
+    began = time.monotonic()
+    processes = [subprocess.Popen([sys.executable, '-c', SPIN]) for _ in range(copies)]
+    for process in processes:
+        process.wait()
+    return time.monotonic() - began
+
+
+def machine_probe() -> tuple[float, float]:
+    """Seconds of PROBES runs of SPIN alone and of PROBES pairs, alternating."""
+    alone = pair = 0.0
+    for _ in range(PROBES):
+        alone += spin_seconds(1)
+        pair += spin_seconds(2)
+    return alone, pair
 
 
 def outcome(record: dict) -> tuple:
@@ -81,8 +112,10 @@ def main() -> int:
         run.mark(stage, 'done', 0.0, artefacts=getattr(experiment, stage)())
     load_before = os.getloadavg()
     runs: dict[int, list[tuple[dict, float]]] = {1: [], 2: []}
+    probes = []
     for round_index in range(args.rounds):
         for count in ((1, 2) if round_index % 2 == 0 else (2, 1)):
+            probes.append(machine_probe())
             records, seconds = timed(experiment, work / f'round{round_index}_{count}', count)
             runs[count].append((records, seconds))
             print(f'[bench] round {round_index + 1} of {args.rounds}: {count} cell(s), '
@@ -91,6 +124,7 @@ def main() -> int:
     first = runs[1][0][0]
     others = [records for count in (1, 2) for records, _ in runs[count]][1:]
     difference = max(largest_difference(first, records) for records in others)
+    machine_speedup = 2.0 * sum(alone for alone, _ in probes) / sum(pair for _, pair in probes)
     figures = {
         'episodes': len(SPECS),
         'rounds': args.rounds,
@@ -100,6 +134,9 @@ def main() -> int:
         'identical': (all(first[s.id]['success'] == records[s.id]['success']
                           for records in others for s in SPECS) and difference <= 1e-9),
         'largest_relative_difference': difference,
+        'machine_speedup_2': round(machine_speedup, 3),
+        'machine_speedup_2_runs': [round(2.0 * alone / pair, 3) for alone, pair in probes],
+        'cells_over_machine': round(one_s / two_s / machine_speedup, 3),
         'wall_s_1': round(one_s / args.rounds, 1), 'wall_s_2': round(two_s / args.rounds, 1),
         'wall_s_1_runs': [round(seconds, 1) for _, seconds in runs[1]],
         'wall_s_2_runs': [round(seconds, 1) for _, seconds in runs[2]],
