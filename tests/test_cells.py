@@ -80,6 +80,8 @@ def test_one_cell_two_cells_and_ray_give_the_same_episodes(planned, tmp_path):
     two = run_on(LocalCells, planned, tmp_path / 'two', count=2)
     on_ray = run_on(RayCells, planned, tmp_path / 'ray', count=2, address='local')
     assert set(one) == set(two) == set(on_ray) == {spec.id for spec in SPECS}
+    # One cell took them in cells.dispatch_order: the corrected episode first.
+    assert list(one) == ['corrected_22', 'uncorrected_21']
     for spec in SPECS:
         outcomes = [outcome(records[spec.id]) for records in (one, two, on_ray)]
         assert same(outcomes[0], outcomes[1]) and same(outcomes[0], outcomes[2]), \

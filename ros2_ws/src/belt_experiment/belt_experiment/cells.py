@@ -7,6 +7,8 @@ episode, and how many run at once, does not change its outcome.
 
 - `LocalCells`: one worker process per cell (spawned, so each has its own rclpy and ROS
   domain), taking episodes from one queue, so a fast cell takes more of them.
+- Both hand the episodes out in `dispatch_order`: the longer ones first, so the stage does
+  not end with one cell still running a long episode while the others have nothing left.
 - `RayCells`: one Ray actor per cell (`num_cpus=1`), on whatever node of the cluster Ray
   places it. The actor works in a directory of its own on its node; what an episode needs
   (the offline paths, the policy checkpoint) is sent to it and its bag comes back to the
@@ -66,6 +68,18 @@ def default_cell_count() -> int:
     and the controller take turns; the recorder, the operator and the client run beside
     them), so fewer cells leave a core idle and more only share the same cores."""
     return max(1, len(os.sched_getaffinity(0)))
+
+
+def dispatch_order(specs: list[EpisodeSpec]) -> list[EpisodeSpec]:
+    """`specs` with the episodes the simulated person corrects first, each part in the
+    order given (so a policy's episodes still run together).
+
+    A corrected episode takes 6-33 % longer than one without the person (the operator
+    node joins the lockstep: 22 of 22 one- and two-cell runs of bench/cells.py). Handed out
+    in the bench's alternating order, the queue gave one cell all the corrected ones, and
+    every two-cell run ended with that cell alone for 7.7-12.1 s (11 of 11 runs): longest
+    first, the usual remedy, leaves the short episodes to fill in at the end."""
+    return sorted(specs, key=lambda spec: not spec.operator)
 
 
 def domain_base() -> int:
@@ -160,7 +174,7 @@ class LocalCells:
     def run(self, specs: list[EpisodeSpec], on_message: Callable[[tuple], None]) -> None:
         context = multiprocessing.get_context('spawn')  # fresh interpreters: own rclpy
         tasks, results = context.Queue(), context.Queue()
-        for spec in specs:
+        for spec in dispatch_order(specs):
             tasks.put(spec)
         for _ in range(self.count):
             tasks.put(None)
@@ -291,7 +305,7 @@ class RayCells:
                     on_message(('failed', index, '', f'cell did not start: '
                                 f'{_describe(error)}'))
                     del actors[index]
-            pending, running = list(specs), {}  # future -> (cell, spec)
+            pending, running = dispatch_order(specs), {}  # future -> (cell, spec)
             while pending or running:
                 busy = {index for index, _ in running.values()}
                 for index in [i for i in actors if i not in busy]:

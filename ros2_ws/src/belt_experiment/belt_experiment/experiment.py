@@ -286,9 +286,9 @@ class Experiment:
 
     # --- episodes ---------------------------------------------------------------------------
     def episodes(self, stage: str, specs: list[EpisodeSpec]) -> list[dict]:
-        """Run the episodes of `specs` that have no record yet on the run's cells (in the
-        order given to whichever cell is free, so a policy's episodes run together); every
-        episode's record, in the order of `specs`."""
+        """Run the episodes of `specs` that have no record yet on the run's cells (to
+        whichever cell is free, in cells.dispatch_order: a policy's episodes run together);
+        every episode's record, in the order of `specs`."""
         todo = [spec for spec in specs if not self.run.episode_path(spec.id).exists()]
         if todo:
             count = min(self.cells.count, len(todo))
