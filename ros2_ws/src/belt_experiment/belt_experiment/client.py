@@ -6,7 +6,7 @@ stop, planner batch, policy paths), sets their parameters through the standard
 `/experiment/reference`) and waits for the sim's hold at an episode's end (`/sim/held`,
 latched). It hears the 500 Hz topics (`/clock`, the controller's) only while a wait needs
 them: a callback for each kept a tenth of a core of a cell busy. Every wait also watches
-the graph's processes, so a node that dies ends the wait with its name at once.
+the graph's processes, so a node that dies ends the wait with its name within POLL_PERIOD.
 """
 
 from __future__ import annotations
@@ -37,6 +37,11 @@ TARGET_PULLEY_TOPIC = '/sim/target_pulley'
 CORRECTION_TOPIC = '/hybrid_controller/correction'
 TOOL_POSE_TOPIC = '/hybrid_controller/tool_pose'
 HELD_TOPIC = '/sim/held'
+# s a wait sleeps when nothing arrives. A message or an answer ends the sleep at once, so
+# this only bounds how soon a dead node, a wall deadline or a newly discovered service is
+# seen. At 0.02 s the wake-ups of an idle wait took 4 % of a core (0.9 % at 0.1 s): a
+# client's share of its cell's CPU, which two cells on two cores pay out of each other's.
+POLL_PERIOD = 0.1
 
 
 class GraphError(ServiceCallError):
@@ -77,7 +82,7 @@ class ExperimentClient(LeanNode):
             self.check_graph()
             if time.monotonic() > deadline:
                 raise GraphError(f'{what}: nothing after {timeout:.0f} s')
-            rclpy.spin_once(self, timeout_sec=0.02)
+            rclpy.spin_once(self, timeout_sec=POLL_PERIOD)
 
     def wait_sim_time(self, sim_time: float, timeout: float, what: str) -> None:
         """Until /clock reaches `sim_time` (s), compared in ns as the sim counts its steps
