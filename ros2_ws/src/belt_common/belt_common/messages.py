@@ -23,14 +23,22 @@ def pose_to_matrix(pose: Pose) -> np.ndarray:
     return transform
 
 
-def matrix_to_pose(transform: np.ndarray, pose: Pose | None = None) -> Pose:
-    """The pose of a 4x4 transform; filled into `pose` if given (a 500 Hz loop reuses one)."""
-    pose = Pose() if pose is None else pose
-    pose.position.x, pose.position.y, pose.position.z = map(float, transform[:3, 3])
+def matrix_to_pose_values(transform: np.ndarray) -> np.ndarray:
+    """A 4x4 transform as a Pose's seven numbers: position x y z, orientation x y z w."""
+    values = np.empty(7)
+    values[:3] = transform[:3, 3]
     # Pinocchio's conversion: a tenth of scipy's cost, and this runs at 500 Hz.
-    x, y, z, w = pin.Quaternion(np.asarray(transform[:3, :3], dtype=float)).coeffs()
-    pose.orientation.x, pose.orientation.y = float(x), float(y)
-    pose.orientation.z, pose.orientation.w = float(z), float(w)
+    values[3:] = pin.Quaternion(np.asarray(transform[:3, :3], dtype=float)).coeffs()
+    return values
+
+
+def matrix_to_pose(transform: np.ndarray, pose: Pose | None = None) -> Pose:
+    """The pose of a 4x4 transform; filled into `pose` if given."""
+    pose = Pose() if pose is None else pose
+    x, y, z, qx, qy, qz, qw = matrix_to_pose_values(transform).tolist()
+    pose.position.x, pose.position.y, pose.position.z = x, y, z
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = \
+        qx, qy, qz, qw
     return pose
 
 

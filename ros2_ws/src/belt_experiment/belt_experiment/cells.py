@@ -75,10 +75,10 @@ def dispatch_order(specs: list[EpisodeSpec]) -> list[EpisodeSpec]:
     order given (so a policy's episodes still run together).
 
     A corrected episode takes 6-33 % longer than one without the person (the operator
-    node joins the lockstep: 22 of 22 one- and two-cell runs of bench/cells.py). Handed out
-    in the bench's alternating order, the queue gave one cell all the corrected ones, and
-    every two-cell run ended with that cell alone for 7.7-12.1 s (11 of 11 runs): longest
-    first, the usual remedy, leaves the short episodes to fill in at the end."""
+    node joins the lockstep). Handed out in bench/cells.py's alternating order, the queue
+    gave one cell all the corrected ones, and each of 11 two-cell runs ended with that cell
+    alone for 7.7-12.1 s; longest first, the usual remedy, leaves the short episodes to
+    fill in at the end (docs/BENCHMARKS.md, "Longest episodes first")."""
     return sorted(specs, key=lambda spec: not spec.operator)
 
 

@@ -1,10 +1,9 @@
 """What the control loop sends: the joint command in the cycle, the rest from a thread.
 
-The command is written as CDR bytes (`serialized.py`: rclpy's message objects were a third
-of the cycle). The tool pose and correction go out from a thread of their own (the idea of
-ros2_control's realtime publisher): in the running graph each publication costs about
-80 us, so the loop only queues what it measured, and that thread fills the same two
-messages every time.
+The messages are written as CDR bytes (`serialized.py`: rclpy's message objects were a
+third of the cycle). The tool pose and correction go out from a thread of their own (the
+idea of ros2_control's realtime publisher): in the running graph each publication costs
+about 80 us, so the loop only queues what it measured.
 """
 
 from __future__ import annotations
@@ -13,11 +12,10 @@ import threading
 from collections import deque
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped, Vector3Stamped
 
-from belt_common.messages import matrix_to_pose
+from belt_common.messages import matrix_to_pose_values
 from belt_common.realtime import request_realtime_priority
-from hybrid_controller.serialized import CommandWriter
+from hybrid_controller.serialized import CommandWriter, PoseStampedWriter, Vector3StampedWriter
 
 STATE_QUEUE = 1000  # tool poses and corrections waiting for their thread (1 s at 500 Hz)
 
@@ -31,10 +29,8 @@ class LoopOutputs:
         self._command_writer = CommandWriter(dof)
         self._tool_pose_publisher = tool_pose_publisher
         self._correction_publisher = correction_publisher
-        self._tool_pose_message = PoseStamped()
-        self._tool_pose_message.header.frame_id = base_frame
-        self._correction_message = Vector3Stamped()
-        self._correction_message.header.frame_id = base_frame
+        self._tool_pose_writer = PoseStampedWriter(base_frame)
+        self._correction_writer = Vector3StampedWriter(base_frame)
         self._context, self._logger = context, logger
         self._queue: deque[tuple[str, int, np.ndarray]] = deque(maxlen=STATE_QUEUE)
         self._ready = threading.Event()
@@ -71,7 +67,6 @@ class LoopOutputs:
     def _publish(self, realtime_priority: int) -> None:
         """The publisher thread: the queued tool poses and corrections, in order."""
         request_realtime_priority(realtime_priority)
-        pose, correction = self._tool_pose_message, self._correction_message
         while not self._stop.is_set():
             self._ready.wait(0.1)
             self._ready.clear()
@@ -79,15 +74,11 @@ class LoopOutputs:
                 kind, stamp_ns, value = self._queue.popleft()
                 try:
                     if kind == 'tool_pose':
-                        pose.header.stamp.sec, pose.header.stamp.nanosec = divmod(stamp_ns, 10**9)
-                        matrix_to_pose(value, pose.pose)
-                        self._tool_pose_publisher.publish(pose)
+                        self._tool_pose_publisher.publish(self._tool_pose_writer.write(
+                            stamp_ns, matrix_to_pose_values(value)))
                     else:
-                        correction.header.stamp.sec, correction.header.stamp.nanosec = \
-                            divmod(stamp_ns, 10**9)
-                        correction.vector.x, correction.vector.y, correction.vector.z = \
-                            value.tolist()
-                        self._correction_publisher.publish(correction)
+                        self._correction_publisher.publish(
+                            self._correction_writer.write(stamp_ns, value))
                 except Exception as error:  # noqa: BLE001 - shutting down, or a real fault
                     if self._context.ok():
                         self._logger.error(f'publishing {kind} failed: {error!r}')

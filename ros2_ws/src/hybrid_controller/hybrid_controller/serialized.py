@@ -1,11 +1,13 @@
-"""The control loop's three 500 Hz messages straight from and to their CDR bytes.
+"""The control loop's 500 Hz messages straight from and to their CDR bytes.
 
-The loop takes `/joint_states` and the wrist wrench as serialized messages and publishes
-its joint command from a serialized template. rclpy's conversion between CDR and Python
-message objects (a Python object per field, each set through a checking property) cost
-the loop about 45 us per joint state, 15 us per wrench and 10 us per command in the
-running graph, a third of its cycle; reading the few numbers it needs with `numpy`
-costs a few microseconds.
+The loop takes `/joint_states` and the wrist wrench as serialized messages, and publishes
+its joint command, tool pose and correction from serialized templates. rclpy's conversion
+between CDR and Python message objects (a Python object per field, each set through a
+checking property) cost the loop about 45 us per joint state, 15 us per wrench and 10 us
+per command in the running graph, a third of its cycle; reading the few numbers it needs
+with `numpy` costs a few microseconds. The tool pose and the correction go out from a
+thread beside the loop (loop_outputs.py), which two cells on two cores pay for all the
+same.
 
 Only what the loop reads is decoded: the header stamp, the joint names and positions of
 a `sensor_msgs/JointState`, the six numbers of a `geometry_msgs/WrenchStamped`. The
@@ -18,11 +20,13 @@ both against rclpy's own serialization.
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 
 CDR_LITTLE_ENDIAN = b'\x00\x01'  # the encapsulation identifier of plain little-endian CDR
 HEADER = 4                       # encapsulation bytes before the aligned body
@@ -158,26 +162,77 @@ def read_wrench(raw: bytes) -> tuple[int, str, np.ndarray]:
     return _stamp_ns(raw), frame, np.frombuffer(raw, _FLOAT64, 6, offset).copy()
 
 
-class CommandWriter:
-    """Serialized `std_msgs/Float64MultiArray` commands of a fixed length.
+class _ValuesTemplate:
+    """Serialized messages of one type whose last `count` fields are float64s, from the bytes
+    rclpy serializes for `message` with those values (and a stamped message's header stamp)
+    overwritten in place. Its strings and sequences never change length, so neither does
+    the layout; the constructor checks it by reading a written probe back through rclpy."""
 
-    The bytes rclpy serializes for a command of `size` zeros, with the data overwritten
-    in place: the layout (empty dimensions, then the data) never changes.
-    """
+    def __init__(self, message, count: int, stamped: bool) -> None:
+        self._type, self.count, self._stamped = type(message), count, stamped
+        self._template = bytearray(serialize_message(message))
+        self._values_offset = len(self._template) - 8 * count
+        probe, probe_ns = np.arange(1.0, count + 1.0), 12_345_678_901
+        decoded = deserialize_message(self._write(probe, probe_ns), self._type)
+        stamp = decoded.header.stamp if stamped else None
+        if not np.array_equal(self._values(decoded), probe) or (
+                stamped and stamp.sec * 1_000_000_000 + stamp.nanosec != probe_ns):
+            raise RuntimeError(f'unexpected CDR layout of {self._type.__name__}')
+
+    @staticmethod
+    def _values(message) -> list[float]:
+        raise NotImplementedError
+
+    def _write(self, values, stamp_ns: int | None = None) -> bytes:
+        values = np.asarray(values, dtype=_FLOAT64)
+        if values.shape != (self.count,):
+            raise ValueError(f'a {self._type.__name__} takes {self.count} values, got shape '
+                             f'{values.shape}')
+        if self._stamped:
+            struct.pack_into('<iI', self._template, HEADER, *divmod(stamp_ns, 1_000_000_000))
+        self._template[self._values_offset:] = values.tobytes()
+        return bytes(self._template)
+
+
+class CommandWriter(_ValuesTemplate):
+    """Serialized `std_msgs/Float64MultiArray` commands of `size` values (no dimensions)."""
 
     def __init__(self, size: int) -> None:
-        self._template = bytearray(serialize_message(Float64MultiArray(data=[0.0] * size)))
-        self._data_offset = len(self._template) - 8 * size
-        probe = np.arange(1.0, size + 1.0)
-        serialized = serialize_message(Float64MultiArray(data=probe.tolist()))
-        if serialized[self._data_offset:] != probe.tobytes() or \
-                len(serialized) != len(self._template):
-            raise RuntimeError('unexpected CDR layout of std_msgs/Float64MultiArray')
-        self.size = size
+        super().__init__(Float64MultiArray(data=[0.0] * size), size, stamped=False)
+
+    @staticmethod
+    def _values(message) -> list[float]:
+        return list(message.data)
 
     def write(self, values: np.ndarray) -> bytes:
-        values = np.asarray(values, dtype=_FLOAT64)
-        if values.shape != (self.size,):
-            raise ValueError(f'a command has {self.size} values, got shape {values.shape}')
-        self._template[self._data_offset:] = values.tobytes()
-        return bytes(self._template)
+        return self._write(values)
+
+
+class PoseStampedWriter(_ValuesTemplate):
+    """Serialized `geometry_msgs/PoseStamped`s in frame `frame_id`."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(PoseStamped(header=Header(frame_id=frame_id)), 7, stamped=True)
+
+    @staticmethod
+    def _values(message) -> list[float]:
+        p, q = message.pose.position, message.pose.orientation
+        return [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+
+    def write(self, stamp_ns: int, pose_values: np.ndarray) -> bytes:
+        """`pose_values`: position x y z, orientation x y z w (messages.matrix_to_pose_values)."""
+        return self._write(pose_values, stamp_ns)
+
+
+class Vector3StampedWriter(_ValuesTemplate):
+    """Serialized `geometry_msgs/Vector3Stamped`s in frame `frame_id`."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(Vector3Stamped(header=Header(frame_id=frame_id)), 3, stamped=True)
+
+    @staticmethod
+    def _values(message) -> list[float]:
+        return [message.vector.x, message.vector.y, message.vector.z]
+
+    def write(self, stamp_ns: int, vector: np.ndarray) -> bytes:
+        return self._write(vector, stamp_ns)

@@ -4,12 +4,21 @@ import struct
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
+from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hybrid_controller.serialized import CommandWriter, DecodeError, JointStateReader, read_wrench
+from belt_common.messages import matrix_to_pose, matrix_to_pose_values, pose_to_matrix
+from hybrid_controller.serialized import (
+    CommandWriter,
+    DecodeError,
+    JointStateReader,
+    PoseStampedWriter,
+    Vector3StampedWriter,
+    read_wrench,
+)
 
 JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
           'wrist_2_joint', 'wrist_3_joint')
@@ -131,3 +140,26 @@ def test_commands_deserialize_to_the_values_written():
         assert len(message.layout.dim) == 0
     with pytest.raises(ValueError, match='6 values'):
         writer.write(np.zeros(5))
+
+
+def test_tool_poses_and_corrections_deserialize_to_the_stamps_frames_and_values_written():
+    transform = np.eye(4)
+    transform[:3, :3] = Rotation.from_euler('xyz', [0.3, -1.2, 2.9]).as_matrix()
+    transform[:3, 3] = [0.61, -0.24, 0.375]
+    for frame in ('base', 'base_link_inertia', ''):
+        poses, vectors = PoseStampedWriter(frame), Vector3StampedWriter(frame)
+        for stamp_ns in (0, 2_000_000, 7_999_999_999):
+            pose = deserialize_message(poses.write(stamp_ns, matrix_to_pose_values(transform)),
+                                       PoseStamped)
+            assert (pose.header.frame_id, pose.header.stamp.sec, pose.header.stamp.nanosec) == \
+                (frame, *divmod(stamp_ns, 1_000_000_000))
+            assert pose.pose == matrix_to_pose(transform)  # the same bits as rclpy's message
+            np.testing.assert_allclose(pose_to_matrix(pose.pose), transform, atol=1e-15)
+            vector = deserialize_message(vectors.write(stamp_ns, np.array([1e-3, -2.5, 0.0])),
+                                         Vector3Stamped)
+            assert vector.header.frame_id == frame
+            assert vector.header.stamp.sec * 1_000_000_000 + vector.header.stamp.nanosec == \
+                stamp_ns
+            assert [vector.vector.x, vector.vector.y, vector.vector.z] == [1e-3, -2.5, 0.0]
+    with pytest.raises(ValueError, match='3 values'):
+        Vector3StampedWriter('base').write(0, np.zeros(7))
