@@ -7,13 +7,13 @@ episode, and how many run at once, does not change its outcome.
 
 - `LocalCells`: one worker process per cell (spawned, so each has its own rclpy and ROS
   domain), taking episodes from one queue, so a fast cell takes more of them.
-- Both hand the episodes out in `dispatch_order`: the longer ones first, so the stage does
-  not end with one cell still running a long episode while the others have nothing left.
 - `RayCells`: one Ray actor per cell (`num_cpus=1`), on whatever node of the cluster Ray
   places it. The actor works in a directory of its own on its node; what an episode needs
   (the offline paths, the policy checkpoint) is sent to it and its bag comes back to the
   run's directory with its record (or, with a shared directory every node sees, the actor
   writes there and nothing is copied).
+- Both hand the episodes out in `dispatch_order`: the longer ones first, so the stage does
+  not end with one cell still running a long episode while the others have nothing left.
 
 A node that dies, a service that fails or a dead worker fails that episode, naming the cell
 and the cause; that cell stops, the others go on with the remaining episodes, and the

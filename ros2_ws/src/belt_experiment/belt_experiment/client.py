@@ -76,7 +76,7 @@ class ExperimentClient(LeanNode):
     # --- waiting ---------------------------------------------------------------------------
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until `done()`; GraphError after `timeout` wall seconds; NodeExited (from the
-        graph check) as soon as a node dies."""
+        graph check) within POLL_PERIOD of a node's death."""
         deadline = time.monotonic() + timeout
         while not done():
             self.check_graph()

@@ -163,9 +163,9 @@ def read_wrench(raw: bytes) -> tuple[int, str, np.ndarray]:
 
 
 class _ValuesTemplate:
-    """Serialized messages of one type whose last `count` fields are float64s, from the bytes
-    rclpy serializes for `message` with those values (and a stamped message's header stamp)
-    overwritten in place. Its strings and sequences never change length, so neither does
+    """Serialized messages of one type whose last 8 * `count` bytes are float64s, from the
+    bytes rclpy serializes for `message` with those values (and a stamped message's header
+    stamp) overwritten in place. Its strings and sequences never change length, so neither does
     the layout; the constructor checks it by reading a written probe back through rclpy."""
 
     def __init__(self, message, count: int, stamped: bool) -> None:

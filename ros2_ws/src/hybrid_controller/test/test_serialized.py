@@ -153,7 +153,8 @@ def test_tool_poses_and_corrections_deserialize_to_the_stamps_frames_and_values_
                                        PoseStamped)
             assert (pose.header.frame_id, pose.header.stamp.sec, pose.header.stamp.nanosec) == \
                 (frame, *divmod(stamp_ns, 1_000_000_000))
-            assert pose.pose == matrix_to_pose(transform)  # the same bits as rclpy's message
+            # The numbers rclpy's message object carries, through the bytes unchanged.
+            assert pose.pose == matrix_to_pose(transform)
             np.testing.assert_allclose(pose_to_matrix(pose.pose), transform, atol=1e-15)
             vector = deserialize_message(vectors.write(stamp_ns, np.array([1e-3, -2.5, 0.0])),
                                          Vector3Stamped)
@@ -161,5 +162,11 @@ def test_tool_poses_and_corrections_deserialize_to_the_stamps_frames_and_values_
             assert vector.header.stamp.sec * 1_000_000_000 + vector.header.stamp.nanosec == \
                 stamp_ns
             assert [vector.vector.x, vector.vector.y, vector.vector.z] == [1e-3, -2.5, 0.0]
+    # A stamp before the epoch, as builtin_interfaces/Time has it (and rclpy's messages).
+    vector = deserialize_message(Vector3StampedWriter('base').write(-1, np.zeros(3)),
+                                 Vector3Stamped)
+    assert (vector.header.stamp.sec, vector.header.stamp.nanosec) == (-1, 999_999_999)
     with pytest.raises(ValueError, match='3 values'):
         Vector3StampedWriter('base').write(0, np.zeros(7))
+    with pytest.raises(struct.error):  # past int32 seconds: refused, as rclpy's field is
+        PoseStampedWriter('base').write(2 ** 31 * 1_000_000_000, np.zeros(7))
