@@ -28,6 +28,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
+from belt_common.messages import time_to_nanoseconds
+
 CDR_LITTLE_ENDIAN = b'\x00\x01'  # the encapsulation identifier of plain little-endian CDR
 HEADER = 4                       # encapsulation bytes before the aligned body
 _UINT32 = np.dtype('<u4')
@@ -174,9 +176,8 @@ class _ValuesTemplate:
         self._values_offset = len(self._template) - 8 * count
         probe, probe_ns = np.arange(1.0, count + 1.0), 12_345_678_901
         decoded = deserialize_message(self._write(probe, probe_ns), self._type)
-        stamp = decoded.header.stamp if stamped else None
         if not np.array_equal(self._values(decoded), probe) or (
-                stamped and stamp.sec * 1_000_000_000 + stamp.nanosec != probe_ns):
+                stamped and time_to_nanoseconds(decoded.header.stamp) != probe_ns):
             raise RuntimeError(f'unexpected CDR layout of {self._type.__name__}')
 
     @staticmethod
