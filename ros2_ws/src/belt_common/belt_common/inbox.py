@@ -37,19 +37,21 @@ class Inbox:
         self._node = node
         self._group = TakenByThread()
         self._wake = GuardCondition(None, self._group, context=node.context)
-        self._inputs: list[tuple[Subscription, Callable]] = []
+        self._inputs: list[tuple[Subscription, Callable, bool]] = []
         self._waking: list[Subscription] = []  # those whose messages end a wait
         self._wait_set = self._new_wait_set()
 
     def subscribe(self, message_type: type, topic: str, qos: QoSProfile,
-                  callback: Callable, wakes: bool = True) -> Subscription:
+                  callback: Callable, wakes: bool = True, raw: bool = False) -> Subscription:
         """A subscription whose messages go to `callback`. `wakes` False: its messages do
         not end a wait, they are taken with the next ones that do (an input read only
-        together with another one: one wake-up instead of several)."""
+        together with another one: one wake-up instead of several). `raw`: the callback
+        gets the serialized message (CDR bytes), not rclpy's message object."""
         # The executor never calls the subscription's own callback: it never runs the group.
         subscription = self._node.create_subscription(message_type, topic, lambda _: None,
-                                                      qos, callback_group=self._group)
-        self._inputs.append((subscription, callback))
+                                                      qos, callback_group=self._group,
+                                                      raw=raw)
+        self._inputs.append((subscription, callback, raw))
         if wakes:
             self._waking.append(subscription)
         self._wait_set = self._new_wait_set()
@@ -57,7 +59,7 @@ class Inbox:
 
     def unsubscribe_all(self) -> None:
         """Destroy every subscription (what waited in them is dropped)."""
-        for subscription, _ in self._inputs:
+        for subscription, _, _ in self._inputs:
             self._node.destroy_subscription(subscription)
         self._inputs, self._waking = [], []
         self._wait_set = self._new_wait_set()
@@ -65,10 +67,10 @@ class Inbox:
     def take(self) -> bool:
         """Hand every message waiting over to its callback; whether there was one."""
         taken = False
-        for subscription, callback in self._inputs:
+        for subscription, callback, raw in self._inputs:
             while True:
                 with subscription.handle:
-                    result = subscription.handle.take_message(subscription.msg_type, False)
+                    result = subscription.handle.take_message(subscription.msg_type, raw)
                 if result is None:
                     break
                 callback(result[0])

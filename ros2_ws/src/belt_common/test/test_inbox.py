@@ -13,6 +13,7 @@ import rclpy
 import rclpy.duration
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray
 
 from belt_common.inbox import Inbox
@@ -102,3 +103,20 @@ def test_one_take_hands_over_every_message_by_subscription_and_unsubscribing_end
     assert all(matched(publisher, 0) for publisher in publishers)
     publishers[0].publish(Float64MultiArray(data=[9.0]))
     assert inbox.wait(0.2) is False and len(taken) == 10
+
+
+def test_a_raw_subscription_hands_over_the_serialized_message(nodes):
+    taker, sender = nodes
+    taken = []
+    inbox = Inbox(taker)
+    inbox.subscribe(Float64MultiArray, TOPIC, LOCKSTEP_QOS, taken.append, raw=True)
+    publisher = sender.create_publisher(Float64MultiArray, TOPIC, LOCKSTEP_QOS)
+    assert matched(publisher)
+    sent = Float64MultiArray(data=[0.5, -1.0, 2.0 ** 40])
+    publisher.publish(sent)
+    deadline = time.monotonic() + 10.0
+    while not taken and time.monotonic() < deadline:
+        inbox.wait(0.1)
+    assert len(taken) == 1 and isinstance(taken[0], bytes)
+    assert taken[0] == serialize_message(sent)
+    assert deserialize_message(taken[0], Float64MultiArray) == sent

@@ -24,7 +24,7 @@ from sensor_msgs.msg import JointState
 
 from belt_common.qos import NEWEST_DELIVERED_QOS, STATE_SUBSCRIBER_QOS
 from hybrid_controller.safety import SafetyMonitor, vector_problem
-from hybrid_controller.serialized import JointStateReader, read_wrench
+from hybrid_controller.serialized import JointStateReader, read_stamped
 
 TARE_SAMPLES = 250  # 0.5 s of wrench readings at 500 Hz
 
@@ -169,7 +169,7 @@ class LoopInputs:
 
     def _read_wrench(self, raw: bytes, arrival: float) -> None:
         try:
-            stamp_ns, _, wrench = read_wrench(raw)
+            stamp_ns, _, wrench = read_stamped(raw, WrenchStamped)
         except ValueError as error:
             self.wrench_problem = f'wrench: {error}'
             return
@@ -181,7 +181,7 @@ class LoopInputs:
 
     def _read_guidance(self, raw: bytes, arrival: float) -> None:
         try:
-            stamp_ns, frame, wrench = read_wrench(raw)
+            stamp_ns, frame, wrench = read_stamped(raw, WrenchStamped)
         except ValueError as error:
             self._logger.warn(f'ignoring {self._guidance_topic}: {error}',
                               throttle_duration_sec=1.0)

@@ -19,7 +19,9 @@ a person who keeps their hands off, and the fast lockstep does not wait for thei
 Those three inputs are taken by a thread of the node's own (`belt_common.inbox`), which
 also acts and pushes on sim time; the executor keeps the truth, the reference, the
 parameters and the wall clock's timer. Half of the operator's CPU had gone to the executor
-waking for each of the 1500 samples a second of sim time.
+waking for each of the 1500 samples a second of sim time. The thread takes them as CDR bytes,
+and the push and intended correction go out so (`serialized.py`): rclpy's message objects
+cost a third of what was left.
 
 On the wall clock it acts `rate_hz` times a second on the newest of what it sees. On sim
 time (`use_sim_time`, the simulator's fast lockstep) it acts at every tick of
@@ -56,18 +58,23 @@ from hybrid_controller.operator_model import (
     SeatingIntention,
     SimulatedOperator,
 )
+from hybrid_controller.serialized import (
+    DecodeError,
+    Vector3StampedWriter,
+    WrenchStampedWriter,
+    read_stamped,
+)
 
 TRUTH_TOPIC = '/sim/truth'
 BELT_STATE_TOPIC = '/sim/belt_state'
+TOOL_POSE_TOPIC = '/hybrid_controller/tool_pose'
+CORRECTION_TOPIC = '/hybrid_controller/correction'
+PUSH_FRAME = 'base_link'
 KEPT_SAMPLES = 200  # per input on sim time: far more than a tick's worth
 # ns of sim time a tick waits for: the tool pose of the tick comes before its correction (on
 # another topic, in either order), so a tick acted at on the next tool pose could miss it.
 # The sim's human_delay must cover the tick period, this and one step (10 + 10 + 2 ms).
 TICK_LAG_NS = 10_000_000
-
-
-def _stamp_ns(message) -> int:
-    return time_to_nanoseconds(message.header.stamp)
 
 
 class StampedSamples:
@@ -118,6 +125,9 @@ class OperatorNode(AnsweringNode):
                                                       STATE_PUBLISHER_QOS)
         self.intended_publisher = self.create_publisher(Vector3Stamped, '~/intended_correction',
                                                         STATE_PUBLISHER_QOS)
+        # Written under the state lock only, as everything that publishes is.
+        self._push_writer = WrenchStampedWriter(PUSH_FRAME)
+        self._intended_writer = Vector3StampedWriter(PUSH_FRAME)
         self.create_subscription(String, TRUTH_TOPIC, self._locked(self._on_truth), LATCHED_QOS)
         self.create_subscription(Path, config.reference_topic, self._locked(self._on_reference),
                                  LATCHED_QOS)
@@ -167,12 +177,12 @@ class OperatorNode(AnsweringNode):
         # A take hands over the correction and the tension before the tool pose that may
         # end a tick (TICK_LAG_NS covers the other order too). Only a tool pose wakes the
         # thread: a tick is acted at on one, and the three come at the same 500 Hz.
-        self._inputs.subscribe(Vector3Stamped, '/hybrid_controller/correction', inputs_qos,
-                               self._locked(self._on_correction), wakes=False)
+        self._inputs.subscribe(Vector3Stamped, CORRECTION_TOPIC, inputs_qos,
+                               self._locked(self._on_correction), wakes=False, raw=True)
         self._inputs.subscribe(Vector3Stamped, BELT_STATE_TOPIC, inputs_qos,
-                               self._locked(self._on_belt_state), wakes=False)
-        self._inputs.subscribe(PoseStamped, '/hybrid_controller/tool_pose', inputs_qos,
-                               self._locked(self._on_tool))
+                               self._locked(self._on_belt_state), wakes=False, raw=True)
+        self._inputs.subscribe(PoseStamped, TOOL_POSE_TOPIC, inputs_qos,
+                               self._locked(self._on_tool), raw=True)
 
     def _locked(self, callback):
         def locked(message) -> None:
@@ -235,21 +245,35 @@ class OperatorNode(AnsweringNode):
             self._next_tick_ns += (phase - self._tick_phase_ns) % self._tick_ns
         self._tick_phase_ns = phase
 
-    def _on_belt_state(self, message: Vector3Stamped) -> None:
-        if not np.isfinite(message.vector.z):
-            return
-        if self.sim_time:
-            self._tensions.add(_stamp_ns(message), float(message.vector.z))
-        else:
-            self._tension = float(message.vector.z)
+    def _read(self, raw: bytes, message_type: type,
+              topic: str) -> tuple[int, np.ndarray] | None:
+        """(stamp in ns, the numbers after the header) of a serialized input; None, said in
+        the log, for one that is malformed."""
+        try:
+            stamp_ns, _, values = read_stamped(raw, message_type)
+        except DecodeError as error:
+            self.get_logger().warn(f'ignoring {topic}: {error}', throttle_duration_sec=1.0)
+            return None
+        return stamp_ns, values
 
-    def _on_tool(self, message: PoseStamped) -> None:
-        p = message.pose.position
-        tool = np.array([p.x, p.y, p.z])
+    def _on_belt_state(self, raw: bytes) -> None:
+        sample = self._read(raw, Vector3Stamped, BELT_STATE_TOPIC)
+        if sample is None or not np.isfinite(sample[1][2]):
+            return
+        stamp, tension = sample[0], sample[1][2]
+        if self.sim_time:
+            self._tensions.add(stamp, float(tension))
+        else:
+            self._tension = float(tension)
+
+    def _on_tool(self, raw: bytes) -> None:
+        sample = self._read(raw, PoseStamped, TOOL_POSE_TOPIC)
+        if sample is None:
+            return
+        stamp, tool = sample[0], sample[1][:3]
         if not self.sim_time:
             self._tool = tool
             return
-        stamp = _stamp_ns(message)
         if self._next_tick_ns is not None and stamp < self._next_tick_ns - 10 * self._tick_ns:
             # Time ran back (a restarted simulator): start over.
             self._tools.clear(), self._corrections.clear(), self._tensions.clear()
@@ -262,11 +286,13 @@ class OperatorNode(AnsweringNode):
             self._tick_at(self._next_tick_ns)
             self._next_tick_ns += self._tick_ns
 
-    def _on_correction(self, message: Vector3Stamped) -> None:
-        v = message.vector
-        correction = np.array([v.x, v.y, v.z])
+    def _on_correction(self, raw: bytes) -> None:
+        sample = self._read(raw, Vector3Stamped, CORRECTION_TOPIC)
+        if sample is None:
+            return
+        stamp, correction = sample
         if self.sim_time:
-            self._corrections.add(_stamp_ns(message), correction)
+            self._corrections.add(stamp, correction)
         else:
             self._correction, self._correction_time = correction, self._now()  # s
 
@@ -308,20 +334,12 @@ class OperatorNode(AnsweringNode):
                  intended: np.ndarray | None) -> None:
         """The push and the intended correction (None: hands off, none), stamped `stamp_ns`
         (None: now)."""
-        wrench = WrenchStamped()
         if stamp_ns is None:
-            wrench.header.stamp = self.get_clock().now().to_msg()
-        else:
-            wrench.header.stamp.sec, wrench.header.stamp.nanosec = divmod(stamp_ns, 10 ** 9)
-        wrench.header.frame_id = 'base_link'
-        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = map(float, push)
-        self.wrench_publisher.publish(wrench)
-        if intended is None:
-            return
-        vector = Vector3Stamped()
-        vector.header = wrench.header
-        vector.vector.x, vector.vector.y, vector.vector.z = map(float, intended)
-        self.intended_publisher.publish(vector)
+            stamp_ns = self.get_clock().now().nanoseconds
+        self.wrench_publisher.publish(
+            self._push_writer.write(stamp_ns, np.concatenate([push, np.zeros(3)])))
+        if intended is not None:
+            self.intended_publisher.publish(self._intended_writer.write(stamp_ns, intended))
 
 
 def main(args: list[str] | None = None) -> int:

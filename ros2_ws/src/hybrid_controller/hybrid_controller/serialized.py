@@ -1,7 +1,10 @@
-"""The control loop's 500 Hz messages straight from and to their CDR bytes.
+"""The control loop's and the simulated operator's 500 Hz messages straight from and to
+their CDR bytes.
 
 The loop takes `/joint_states` and the wrist wrench as serialized messages, and publishes
-its joint command, tool pose and correction from serialized templates. rclpy's conversion
+its joint command, tool pose and correction from serialized templates; the operator takes
+the tool pose, the correction and the belt state so, and publishes its push and intended
+correction so (operator.py). rclpy's conversion
 between CDR and Python message objects (a Python object per field, each set through a
 checking property) cost the loop about 45 us per joint state, 15 us per wrench and 10 us
 per command in the running graph, a third of its cycle; reading the few numbers it needs
@@ -9,8 +12,9 @@ with `numpy` costs a few microseconds. The tool pose and the correction go out f
 thread beside the loop (loop_outputs.py), which two cells on two cores pay for all the
 same.
 
-Only what the loop reads is decoded: the header stamp, the joint names and positions of
-a `sensor_msgs/JointState`, the six numbers of a `geometry_msgs/WrenchStamped`. The
+Only what the nodes read is decoded: the header stamp, the joint names and positions of
+a `sensor_msgs/JointState`; the header and the numbers after it of a WrenchStamped, a
+PoseStamped or a Vector3Stamped (`read_stamped`). The
 layout is plain CDR (XCDR1) as ROS 2 middlewares write it: a 4-byte encapsulation
 header, then the fields with each primitive aligned to its size from the end of that
 header. Messages in any other encapsulation (big-endian, say) are decoded by rclpy
@@ -146,22 +150,42 @@ class JointStateReader:
                 np.asarray(message.position, dtype=float)[order])
 
 
-def read_wrench(raw: bytes) -> tuple[int, str, np.ndarray]:
-    """(header stamp in ns, frame id, [fx, fy, fz, tx, ty, tz]) of a serialized
-    `geometry_msgs/WrenchStamped`."""
+def wrench_values(message: WrenchStamped) -> list[float]:
+    f, t = message.wrench.force, message.wrench.torque
+    return [f.x, f.y, f.z, t.x, t.y, t.z]
+
+
+def pose_values(message: PoseStamped) -> list[float]:
+    p, q = message.pose.position, message.pose.orientation
+    return [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+
+
+def vector_values(message: Vector3Stamped) -> list[float]:
+    return [message.vector.x, message.vector.y, message.vector.z]
+
+
+# Stamped messages whose body after the std_msgs/Header is float64s only: their count and
+# how to read them from the message.
+STAMPED_VALUES = {WrenchStamped: (6, wrench_values), PoseStamped: (7, pose_values),
+                  Vector3Stamped: (3, vector_values)}
+
+
+def read_stamped(raw: bytes, message_type: type) -> tuple[int, str, np.ndarray]:
+    """(header stamp in ns, frame id, the float64s after the header) of a serialized
+    message of one of the STAMPED_VALUES types: a WrenchStamped's [fx, fy, fz, tx, ty, tz],
+    a PoseStamped's [x, y, z, qx, qy, qz, qw], a Vector3Stamped's [x, y, z]."""
+    count, values = STAMPED_VALUES[message_type]
     if raw[:2] != CDR_LITTLE_ENDIAN:
-        message = deserialize_message(raw, WrenchStamped)
-        f, t = message.wrench.force, message.wrench.torque
-        stamp = message.header.stamp
-        return (stamp.sec * 1_000_000_000 + stamp.nanosec, message.header.frame_id,
-                np.array([f.x, f.y, f.z, t.x, t.y, t.z]))
+        message = deserialize_message(raw, message_type)
+        return (time_to_nanoseconds(message.header.stamp), message.header.frame_id,
+                np.array(values(message), dtype=float))
     frame_start = HEADER + 12
     frame_end = _skip_string(raw, HEADER + 8)
     offset = _align(frame_end, 8)
-    if offset + 48 > len(raw):
-        raise DecodeError(f'wrench of {len(raw)} bytes ends inside its values')
+    if offset + 8 * count > len(raw):
+        raise DecodeError(f'{message_type.__name__} of {len(raw)} bytes ends inside its values')
     frame = raw[frame_start:frame_end - 1].decode('utf-8', 'replace')
-    return _stamp_ns(raw), frame, np.frombuffer(raw, _FLOAT64, 6, offset).copy()
+    return _stamp_ns(raw), frame, np.frombuffer(raw, _FLOAT64, count, offset).copy()
 
 
 class _ValuesTemplate:
@@ -215,14 +239,11 @@ class PoseStampedWriter(_ValuesTemplate):
     def __init__(self, frame_id: str) -> None:
         super().__init__(PoseStamped(header=Header(frame_id=frame_id)), 7, stamped=True)
 
-    @staticmethod
-    def _values(message) -> list[float]:
-        p, q = message.pose.position, message.pose.orientation
-        return [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+    _values = staticmethod(pose_values)
 
-    def write(self, stamp_ns: int, pose_values: np.ndarray) -> bytes:
-        """`pose_values`: position x y z, orientation x y z w (messages.matrix_to_pose_values)."""
-        return self._write(pose_values, stamp_ns)
+    def write(self, stamp_ns: int, values: np.ndarray) -> bytes:
+        """`values`: position x y z, orientation x y z w (messages.matrix_to_pose_values)."""
+        return self._write(values, stamp_ns)
 
 
 class Vector3StampedWriter(_ValuesTemplate):
@@ -231,9 +252,20 @@ class Vector3StampedWriter(_ValuesTemplate):
     def __init__(self, frame_id: str) -> None:
         super().__init__(Vector3Stamped(header=Header(frame_id=frame_id)), 3, stamped=True)
 
-    @staticmethod
-    def _values(message) -> list[float]:
-        return [message.vector.x, message.vector.y, message.vector.z]
+    _values = staticmethod(vector_values)
 
     def write(self, stamp_ns: int, vector: np.ndarray) -> bytes:
         return self._write(vector, stamp_ns)
+
+
+class WrenchStampedWriter(_ValuesTemplate):
+    """Serialized `geometry_msgs/WrenchStamped`s in frame `frame_id`."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(WrenchStamped(header=Header(frame_id=frame_id)), 6, stamped=True)
+
+    _values = staticmethod(wrench_values)
+
+    def write(self, stamp_ns: int, wrench: np.ndarray) -> bytes:
+        """`wrench`: [fx, fy, fz, tx, ty, tz]."""
+        return self._write(wrench, stamp_ns)

@@ -1,4 +1,5 @@
-"""The loop's CDR fast paths read and write exactly what rclpy's serialization does."""
+"""The loop's and the operator's CDR fast paths read and write exactly what rclpy's
+serialization does."""
 
 import struct
 
@@ -17,7 +18,8 @@ from hybrid_controller.serialized import (
     JointStateReader,
     PoseStampedWriter,
     Vector3StampedWriter,
-    read_wrench,
+    WrenchStampedWriter,
+    read_stamped,
 )
 
 JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
@@ -116,20 +118,37 @@ def test_other_encapsulations_are_read_through_rclpy():
         reader.read(big_endian_joint_state(names[:5], np.arange(5.0)))
 
 
-def test_wrenches_read_like_rclpy():
-    rng = np.random.default_rng(1)
-    for frame in ('', 'tool0', 'base_link', 'a' * 13):
-        values = rng.normal(size=6) * 50
-        message = WrenchStamped()
-        message.header.frame_id = frame
-        message.header.stamp.sec, message.header.stamp.nanosec = 7, 999_999_999
+def stamped(message_type, frame: str, stamp_ns: int, values: np.ndarray):
+    """A message of `message_type` with `values` set field by field, as a node would."""
+    message = message_type()
+    message.header.frame_id = frame
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    values = list(map(float, values))
+    if message_type is WrenchStamped:
         f, t = message.wrench.force, message.wrench.torque
-        f.x, f.y, f.z, t.x, t.y, t.z = map(float, values)
-        stamp, read_frame, wrench = read_wrench(serialize_message(message))
-        assert (stamp, read_frame) == (7_999_999_999, frame)
-        np.testing.assert_array_equal(wrench, values)
-    with pytest.raises(DecodeError):
-        read_wrench(serialize_message(WrenchStamped())[:30])
+        f.x, f.y, f.z, t.x, t.y, t.z = values
+    elif message_type is PoseStamped:
+        p, q = message.pose.position, message.pose.orientation
+        p.x, p.y, p.z, q.x, q.y, q.z, q.w = values
+    else:
+        v = message.vector
+        v.x, v.y, v.z = values
+    return message
+
+
+@pytest.mark.parametrize('message_type, count', [(WrenchStamped, 6), (PoseStamped, 7),
+                                                 (Vector3Stamped, 3)])
+def test_stamped_messages_read_like_rclpy(message_type, count):
+    rng = np.random.default_rng(count)
+    for frame in ('', 'tool0', 'base_link', 'a' * 13):
+        for stamp_ns in (0, 7_999_999_999, -1):
+            values = rng.normal(size=count) * 50
+            message = stamped(message_type, frame, stamp_ns, values)
+            stamp, read_frame, read = read_stamped(serialize_message(message), message_type)
+            assert (stamp, read_frame) == (stamp_ns, frame)
+            np.testing.assert_array_equal(read, values)
+    with pytest.raises(DecodeError, match='ends inside its values'):
+        read_stamped(serialize_message(message_type())[:30], message_type)
 
 
 def test_commands_deserialize_to_the_values_written():
@@ -142,7 +161,7 @@ def test_commands_deserialize_to_the_values_written():
         writer.write(np.zeros(5))
 
 
-def test_tool_poses_and_corrections_deserialize_to_the_stamps_frames_and_values_written():
+def test_stamped_writers_deserialize_to_the_stamps_frames_and_values_written():
     transform = np.eye(4)
     transform[:3, :3] = Rotation.from_euler('xyz', [0.3, -1.2, 2.9]).as_matrix()
     transform[:3, 3] = [0.61, -0.24, 0.375]
@@ -162,6 +181,10 @@ def test_tool_poses_and_corrections_deserialize_to_the_stamps_frames_and_values_
             assert vector.header.stamp.sec * 1_000_000_000 + vector.header.stamp.nanosec == \
                 stamp_ns
             assert [vector.vector.x, vector.vector.y, vector.vector.z] == [1e-3, -2.5, 0.0]
+    wrenches = WrenchStampedWriter('base_link')
+    push = np.array([3.5, -0.25, 12.0, 0.0, 0.0, 0.0])
+    assert deserialize_message(wrenches.write(1_010_000_000, push), WrenchStamped) == \
+        stamped(WrenchStamped, 'base_link', 1_010_000_000, push)
     # A stamp before the epoch, as builtin_interfaces/Time has it (and rclpy's messages).
     vector = deserialize_message(Vector3StampedWriter('base').write(-1, np.zeros(3)),
                                  Vector3Stamped)
