@@ -14,6 +14,7 @@ from mcap.reader import make_reader
 
 from belt_experiment.cell import EpisodeSpec
 from belt_experiment.cells import LocalCells, RayCells
+from belt_experiment.client import GraphError
 from belt_experiment.config import load_experiment_config
 from belt_experiment.experiment import Cells, Experiment
 from belt_experiment.run import HeldOut, Run
@@ -106,3 +107,32 @@ def test_one_cell_two_cells_and_ray_give_the_same_episodes(planned, tmp_path):
     # Each local cell logs under the run's logs; a Ray actor on its own node's directory.
     assert all((tmp_path / 'two' / 'logs' / f'cell_{i}' / 'sim.log').exists() for i in (0, 1))
     print(json.dumps({spec.id: outcome(one[spec.id]) for spec in SPECS}))
+
+
+def processes_writing_into(directory: Path) -> list[int]:
+    """Processes whose standard output is a file under `directory` (a node's log)."""
+    pids = []
+    for entry in Path('/proc').iterdir():
+        try:
+            if entry.name.isdigit() and os.readlink(entry / 'fd' / '1').startswith(
+                    str(directory)):
+                pids.append(int(entry.name))
+        except OSError:  # gone, or not ours to read
+            pass
+    return pids
+
+
+@pytest.mark.timeout(120)
+def test_a_cell_that_does_not_come_up_leaves_no_node_running(planned, tmp_path):
+    # A wait for the sim that cannot be met: the cell's start fails, as it would with a sim
+    # that never comes up, and every node it started is stopped.
+    settings = replace(planned.cell_settings(), run_dir=tmp_path,
+                       timing=replace(planned.cell_settings().timing, service_timeout=0.0))
+    cell = settings.make_cell(0)
+    with pytest.raises(GraphError, match='the sim and the controller in lockstep'):
+        cell.start()
+    logs = tmp_path / 'logs' / 'cell_0'
+    assert {path.stem for path in logs.glob('*.log')} == {
+        'sim', 'hybrid_controller', 'operator', 'recorder'}
+    assert processes_writing_into(logs) == []
+    assert cell.client is None and cell.graph.processes == {}

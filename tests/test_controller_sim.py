@@ -5,6 +5,7 @@ simulated operator's correction. The belt is off in these runs: they test the co
 and the belt's pull would be one more external force (its own tests are in test_sim_node).
 """
 
+import json
 import time
 
 import numpy as np
@@ -13,7 +14,9 @@ import rclpy
 from builtin_interfaces.msg import Duration
 from conftest import wait_until
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from bc_policy.metrics import distance_to_polyline
@@ -22,7 +25,7 @@ from belt_common.kinematics import IkOptions, Kinematics
 from belt_common.messages import joint_path_to_message, time_to_nanoseconds
 from belt_common.process_graph import NodeProcess
 from belt_common.qos import LATCHED_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_QOS
-from belt_common.service_calls import set_parameters
+from belt_common.service_calls import call_service, set_parameters
 from belt_description.task_board import load_task_board
 from belt_planner.offline_planner import OfflinePlanner
 from belt_planner.planner_config import load_planner_config
@@ -378,3 +381,40 @@ def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp
     finally:
         codes = [node.stop() for node in nodes]
     assert codes == [0, 0], diagnostics[-2000:]
+
+
+def test_a_sim_held_until_reset_pairs_with_a_controller_that_starts_after_it(ros_node,
+                                                                            tmp_path):
+    """`hold_until_reset`: the sim offers its start state and holds once the controller has
+    answered it; a controller started after the first offer gets it offered again, wrench
+    and all (with the joint state alone it held for want of a wrench), and the first reset's
+    state is answered in lockstep."""
+    held: list[int] = []
+    ros_node.create_subscription(Clock, '/sim/held',
+                                 lambda m: held.append(time_to_nanoseconds(m.clock)),
+                                 LATCHED_QOS)
+    sim = NodeProcess('sim_bridge', 'sim', {'with_belt': False, 'time_mode': 'fast',
+                                            'lockstep_timeout': 2.0, 'hold_until_reset': True},
+                      log_path=tmp_path / 'sim.log').start()
+    controller = NodeProcess('hybrid_controller', 'hybrid_controller',
+                             {'topics.reference': REFERENCE_TOPIC, 'use_sim_time': True},
+                             log_path=tmp_path / 'controller.log')
+    try:
+        robot = Robot(ros_node)
+        robot.wait_for_state()  # the start state offered, before any controller
+        assert robot.state_stamps[0] == 0 and held == []
+        controller.start()
+        assert wait_until(lambda: held, 60.0, ros_node), (tmp_path / 'controller.log').read_text()
+        assert held == [0] and set(robot.state_stamps) == {0}
+        reset = call_service(ros_node, Trigger, '/sim/reset', Trigger.Request(), 20.0)
+        assert reset.success, reset.message
+        # In lockstep from the reset's state on: a step for each command, none missed.
+        assert wait_until(lambda: robot.state_stamps[-1] >= 200 * STEP_NS, 60.0, ros_node)
+        after = [s for s in robot.state_stamps if s > 0]
+        assert after[0] == STEP_NS and np.all(np.diff(np.unique(after)) == STEP_NS)
+        evaluation = json.loads(call_service(ros_node, Trigger, '/sim/evaluate',
+                                             Trigger.Request(), 20.0).message)
+        assert evaluation['lockstep_misses'] == 0
+    finally:
+        codes = [controller.stop() if controller.process else 0, sim.stop()]
+        assert codes == [0, 0], (tmp_path / 'sim.log').read_text()

@@ -68,6 +68,14 @@ class SimClient(Node):
             WrenchStamped, '/handle/wrench', lambda m: self.handle_forces.append(np.array(
                 [m.wrench.force.x, m.wrench.force.y, m.wrench.force.z])), RELIABLE_ALL)
 
+    def listen_to_held(self) -> list[int]:
+        """The sim times (ns) the sim says it holds at on /sim/held, as they come."""
+        held: list[int] = []
+        self.create_subscription(Clock, '/sim/held',
+                                 lambda m: held.append(time_to_nanoseconds(m.clock)),
+                                 LATCHED_QOS)
+        return held
+
     def _on_joint_state(self, message: JointState) -> None:
         self.joint_states.append(message)
         self._answer(message)
@@ -282,10 +290,7 @@ def test_services_truth_and_pulley_poses(client, tmp_path):
 def test_the_schedule_holds_the_sim_at_its_step_and_says_so_once_on_sim_held(client,
                                                                              tmp_path):
     process = start_sim(tmp_path, 'held', time_mode='fast', seed=3)
-    held: list[int] = []
-    client.create_subscription(Clock, '/sim/held',
-                               lambda m: held.append(time_to_nanoseconds(m.clock)),
-                               LATCHED_QOS)
+    held = client.listen_to_held()
     try:
         assert wait_until(lambda: client.joint_states, 20.0, client)
         # Free-running (no controller): a hold 10 s of sim time after the newest state heard
@@ -310,6 +315,35 @@ def test_the_schedule_holds_the_sim_at_its_step_and_says_so_once_on_sim_held(cli
             assert stamp_ns(client.joint_states[-1]) == held[-1]
     finally:
         assert process.stop() == 0, (tmp_path / 'held.log').read_text()
+
+
+def test_held_until_reset_the_sim_takes_no_step_before_the_first_reset(client, tmp_path):
+    process = start_sim(tmp_path, 'held_until_reset', time_mode='fast', seed=3,
+                        hold_until_reset=True)
+    held = client.listen_to_held()
+    try:
+        # No controller yet: the start state is offered (again each second), nothing steps,
+        # and the sim neither holds nor free-runs.
+        assert wait_until(lambda: client.joint_states, 20.0, client)
+        client.spin_for(1.5)
+        assert {stamp_ns(m) for m in client.joint_states} == {0} and held == []
+        # A controller answers it: in lockstep, the sim holds at 0 and publishes nothing more.
+        client.arm(np.array([HOME]), 0)
+        assert wait_until(lambda: held, 20.0, client)
+        assert held == [0] and client.answered_ns == [0]
+        offered = len(client.joint_states)
+        client.spin_for(0.5)
+        assert len(client.joint_states) == offered
+        # The first reset: its state one step on, and the lockstep from there.
+        reset = json.loads(client.call(Trigger, '/sim/reset', Trigger.Request()).message)
+        assert reset['sim_time_s'] == pytest.approx(STEP_NS * 1e-9)
+        client.answered, client.answered_ns = [], []
+        client.arm(np.array([HOME] * 100), STEP_NS)
+        assert wait_until(lambda: len(client.answered) == 100, 30.0, client, 0.001)
+        assert client.answered_ns == [STEP_NS * (k + 1) for k in range(100)]
+        assert held == [0]
+    finally:
+        assert process.stop() == 0, (tmp_path / 'held_until_reset.log').read_text()
 
 
 def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path):

@@ -90,15 +90,31 @@ class Cell:
     def start(self, planner: bool = False) -> None:
         """Start the graph; the planner only when asked for (the offline paths' cell): an
         episode never calls it, and idle it still took a third of a core, hearing every
-        /clock and /joint_states at 500 Hz."""
-        for name in ('sim', 'hybrid_controller', 'operator', 'recorder'):
+        /clock and /joint_states at 500 Hz.
+
+        The sim takes no step before the first reset (`hold_until_reset`): every episode
+        begins with one, and the lockstep had run for 1-3 s of wall time before it, while
+        the other cells' nodes were still starting on the same cores. It holds once the
+        controller has answered its start state, so its hold says both are up and in
+        lockstep.
+        """
+        self.graph.start('sim', hold_until_reset=True)
+        for name in ('hybrid_controller', 'operator', 'recorder'):
             self.graph.start(name)
         if planner:
             self.graph.start('planner', **self.planner_overrides)
-        rclpy.init()
-        self.client = ExperimentClient(self.graph.check, self.timing.service_timeout)
-        self.client.wait_sim_time(0.0, self.timing.service_timeout, 'the sim publishing /clock')
-        self.client.wait_tool_pose(self.timing.service_timeout)
+        try:
+            rclpy.init()
+            self.client = ExperimentClient(self.graph.check, self.timing.service_timeout)
+            self.client.wait_held(0.0, self.timing.service_timeout,
+                                  'the sim and the controller in lockstep (the sim holding '
+                                  'until the first reset)')
+        except BaseException:
+            # A cell that did not come up leaves no node behind: one left running on the
+            # domain answered the next run's calls beside that run's own (two recorders
+            # wrote each episode).
+            self.stop()
+            raise
 
     def stop(self) -> dict[str, int]:
         """Stop the client and the graph; the nodes' exit codes."""

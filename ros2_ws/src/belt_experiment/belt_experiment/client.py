@@ -35,7 +35,6 @@ from belt_common.service_calls import ServiceCallError, call_service, get_parame
 REFERENCE_TOPIC = '/experiment/reference'
 TARGET_PULLEY_TOPIC = '/sim/target_pulley'
 CORRECTION_TOPIC = '/hybrid_controller/correction'
-TOOL_POSE_TOPIC = '/hybrid_controller/tool_pose'
 HELD_TOPIC = '/sim/held'
 # s a wait sleeps when nothing arrives. A message or an answer ends the sleep at once, so
 # this only bounds how soon a dead node, a wall deadline or a newly discovered service is
@@ -103,18 +102,6 @@ class ExperimentClient(LeanNode):
         target_ns = seconds_to_nanoseconds(hold_at)
         self.spin_until(lambda: self.held_ns is not None and self.held_ns >= target_ns,
                         timeout, what)
-
-    def wait_tool_pose(self, timeout: float) -> None:
-        """Until the controller publishes its tool pose (every cycle): it is up and hears
-        the sim."""
-        heard = []
-        subscription = self.create_subscription(PoseStamped, TOOL_POSE_TOPIC, heard.append,
-                                                STATE_SUBSCRIBER_QOS)
-        try:
-            self.spin_until(lambda: bool(heard), timeout,
-                            'hybrid_controller publishing its tool pose')
-        finally:
-            self.destroy_subscription(subscription)
 
     def measured_pulley(self, reset_s: float, timeout: float) -> np.ndarray:
         """The target pulley's pose (4x4, base frame) as the cell measured it after the

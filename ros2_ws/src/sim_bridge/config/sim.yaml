@@ -24,6 +24,7 @@ sim:
     schedule:                   # episode events on sim time (-1, or before the reset: none)
       release_at: -1.0          # the gripper lets go of the belt
       hold_at: -1.0             # the sim stops stepping until the next reset
+    hold_until_reset: false     # true: no step before the first reset (the sim holds at 0)
     recorder_progress_topic: /recorder/progress  # fast mode: a recorder to wait for ('': none)
     recorder_window: 0.5        # sim s a recorder may lag before the sim waits for it
     recorder_timeout: 2.0       # wall s without its progress: the recorder is not waited for

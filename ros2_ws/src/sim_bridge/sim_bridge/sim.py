@@ -24,7 +24,12 @@ An episode's events can be put on sim time in advance (`schedule.release_at`,
 `schedule.hold_at`): the gripper lets go, and the sim stops stepping (so `~/evaluate` sees
 that instant), at those steps exactly, not whenever a client's service call gets through.
 Holding, it says so once on `/sim/held` (latched, the sim time it holds at), so a client
-waits for the episode's end without hearing every /clock.
+waits for the episode's end without hearing every /clock. With `hold_until_reset` it takes
+no step before the first `~/reset`: in fast mode it offers its start state as after a reset
+and, once a controller has answered it (the two in lockstep), holds at sim time 0 and says
+so the same way; in real time it holds at once. A client that resets before each episode,
+as the experiment's cells do, gets no steps that nobody uses (a cell's lockstep had run for
+1-3 s before its first episode, taking the CPU from another cell still starting).
 """
 
 from __future__ import annotations
@@ -144,7 +149,9 @@ class SimNode(AnsweringNode):
                           'belt': Vector3Stamped(), 'clock': Clock()}
         self._messages['handle'].header.frame_id = world.robot_config.base_frame
         self._messages['wrench'].header.frame_id = world.robot_config.tool_frame
-        self._hold_for_command = False
+        # hold_until_reset, fast mode: the start state waits for a controller's first
+        # command, as a reset's does (_run), and the sim holds from then until the first reset.
+        self._hold_for_command = self.time_mode == 'fast' and config.hold_until_reset
         self._publish_latched()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='physics', daemon=True)
@@ -312,10 +319,11 @@ class SimNode(AnsweringNode):
                             # had been lost on its way to the controller).
                             self._pending_command = self._discarded_command
                             break
-                    self.joint_state_publisher.publish(self._messages['joints'])
+                    self._send_state(self.world.belt is not None)
                     if self.count_publishers(COMMAND_TOPIC) > 0:
                         alone_since = time.monotonic()
-                    elif time.monotonic() - alone_since > NO_CONTROLLER_WAIT:
+                    elif (time.monotonic() - alone_since > NO_CONTROLLER_WAIT
+                          and not self._holding_until_reset()):
                         break  # nobody to wait for: free-run
                 with self._world_lock:
                     self._hold_for_command = False
@@ -364,31 +372,37 @@ class SimNode(AnsweringNode):
         sim_stamp = time_message(seconds_to_nanoseconds(sim_time))
         stamp = sim_stamp if self.time_mode == 'fast' else self.get_clock().now().to_msg()
         messages['clock'].clock = sim_stamp
-        self.clock_publisher.publish(messages['clock'])
         wrench = messages['wrench']
         wrench.header.stamp = stamp
         (wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z,
          wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z) = \
             measured.tolist()
-        self.wrench_publisher.publish(wrench)
         handle = messages['handle']
         handle.header.stamp = stamp
         handle.wrench.force.x, handle.wrench.force.y, handle.wrench.force.z = \
             handle_force.tolist()
-        self.handle_publisher.publish(handle)
-        if belt is not None:
-            messages['belt'].header.stamp = stamp
-            self.belt_state_publisher.publish(messages['belt'])
-        if markers is not None:
-            self.marker_publisher.publish(markers)
-        # Last: a lockstep controller steps on the joint state, the step's other inputs sent.
+        messages['belt'].header.stamp = stamp
         joint_state = messages['joints']
         joint_state.header.stamp = stamp
         joint_state.position = reading.position.tolist()
         joint_state.velocity = reading.velocity.tolist()
         joint_state.effort = reading.effort.tolist()
-        self.joint_state_publisher.publish(joint_state)
+        if markers is not None:
+            self.marker_publisher.publish(markers)
+        self._send_state(belt is not None)
         return step
+
+    def _send_state(self, with_belt: bool) -> None:
+        """Publish the state the messages hold: /clock, the wrenches, the belt's, and last
+        the joint state (a lockstep controller steps on it, the step's other inputs sent).
+        Again for a controller that joined late: the same messages, the same stamps."""
+        messages = self._messages
+        self.clock_publisher.publish(messages['clock'])
+        self.wrench_publisher.publish(messages['wrench'])
+        self.handle_publisher.publish(messages['handle'])
+        if with_belt:
+            self.belt_state_publisher.publish(messages['belt'])
+        self.joint_state_publisher.publish(messages['joints'])
 
     def _apply_inputs(self) -> None:
         """The inputs of the step about to be taken: the newest command, the push due at its
@@ -405,10 +419,18 @@ class SimNode(AnsweringNode):
         if max(before, self._reset_ns) < seconds_to_nanoseconds(config.release_at) <= after:
             self.world.release()
 
+    def _holding_until_reset(self) -> bool:
+        """`hold_until_reset`, and no reset yet."""
+        return self.parameters.config.hold_until_reset and self._stats['resets'] == 0
+
     def _held_by_schedule(self) -> bool:
-        """Whether the sim has reached `schedule.hold_at` (after the last reset)."""
+        """Whether the sim has reached `schedule.hold_at` (after the last reset), or holds
+        until the first reset (`hold_until_reset`, once a controller in fast mode has
+        answered the start state)."""
         hold_at = seconds_to_nanoseconds(self.parameters.config.hold_at)
         with self._world_lock:
+            if self._holding_until_reset():
+                return not self._hold_for_command
             return (self._reset_ns < hold_at and not self._hold_for_command
                     and self._total_steps * self._step_ns >= hold_at)
 

@@ -52,6 +52,10 @@ SETTINGS: dict[str, Setting] = {
     'schedule.hold_at': Setting('float', -1.0, 1e9, 'sim s at which the sim stops stepping '
                                 'until the next ~/reset, so ~/evaluate sees that instant (a '
                                 'time at or before the last ~/reset: none)'),
+    'hold_until_reset': Setting('bool', description='take no step before the first ~/reset '
+                                '(holding at sim time 0, said on /sim/held): a client that '
+                                'resets before every episode gets no steps that nobody uses',
+                                read_only=True),
     'recorder_progress_topic': Setting('str', description="fast mode: a recorder's progress "
                                        '(rosgraph_msgs/Clock, the newest sim time it has '
                                        "taken) to wait for; '' waits for none",
@@ -86,6 +90,7 @@ class SimConfig:
     human_delay: float
     release_at: float
     hold_at: float
+    hold_until_reset: bool
     recorder_progress_topic: str
     recorder_window: float
     recorder_timeout: float
@@ -105,6 +110,7 @@ def build_config(values: dict[str, Any], source: str = 'sim parameters') -> SimC
         human_wrench_timeout=values['human_wrench_timeout'],
         lockstep_timeout=values['lockstep_timeout'], human_delay=values['human_delay'],
         release_at=values['schedule.release_at'], hold_at=values['schedule.hold_at'],
+        hold_until_reset=values['hold_until_reset'],
         recorder_progress_topic=values['recorder_progress_topic'],
         recorder_window=values['recorder_window'], recorder_timeout=values['recorder_timeout'],
         noise=SensorNoise(values['force_noise'], values['torque_noise']),
