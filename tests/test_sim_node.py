@@ -319,7 +319,7 @@ def test_the_schedule_holds_the_sim_at_its_step_and_says_so_once_on_sim_held(cli
 
 def test_held_until_reset_the_sim_takes_no_step_before_the_first_reset(client, tmp_path):
     process = start_sim(tmp_path, 'held_until_reset', time_mode='fast', seed=3,
-                        hold_until_reset=True)
+                        hold_until_reset=True, lockstep_timeout=2.0)
     held = client.listen_to_held()
     try:
         # No controller yet: the start state is offered (again each second), nothing steps,
@@ -327,23 +327,50 @@ def test_held_until_reset_the_sim_takes_no_step_before_the_first_reset(client, t
         assert wait_until(lambda: client.joint_states, 20.0, client)
         client.spin_for(1.5)
         assert {stamp_ns(m) for m in client.joint_states} == {0} and held == []
-        # A controller answers it: in lockstep, the sim holds at 0 and publishes nothing more.
+        # A controller answers it (once its command publisher is matched: a command sent
+        # before would be lost): in lockstep, the sim holds at 0 and publishes nothing more.
+        assert wait_until(lambda: client.publisher.get_subscription_count() >= 1, 20.0, client)
+        client.spin_for(0.5)  # let the sim's discovery see this controller too
         client.arm(np.array([HOME]), 0)
         assert wait_until(lambda: held, 20.0, client)
         assert held == [0] and client.answered_ns == [0]
         offered = len(client.joint_states)
         client.spin_for(0.5)
         assert len(client.joint_states) == offered
-        # The first reset: its state one step on, and the lockstep from there.
+        # The first reset: its state one step on, and the lockstep from there (the start's
+        # answers over first, so that the reset state is answered once).
+        client.commands, client.answered, client.answered_ns = None, [], []
         reset = json.loads(client.call(Trigger, '/sim/reset', Trigger.Request()).message)
         assert reset['sim_time_s'] == pytest.approx(STEP_NS * 1e-9)
-        client.answered, client.answered_ns = [], []
         client.arm(np.array([HOME] * 100), STEP_NS)
         assert wait_until(lambda: len(client.answered) == 100, 30.0, client, 0.001)
         assert client.answered_ns == [STEP_NS * (k + 1) for k in range(100)]
         assert held == [0]
+        evaluation = json.loads(client.call(Trigger, '/sim/evaluate', Trigger.Request()).message)
+        assert evaluation['lockstep_misses'] == 0
     finally:
         assert process.stop() == 0, (tmp_path / 'held_until_reset.log').read_text()
+
+
+def test_a_reset_before_the_start_is_answered_is_the_state_waited_on(client, tmp_path):
+    process = start_sim(tmp_path, 'reset_in_handshake', time_mode='fast', seed=3,
+                        hold_until_reset=True, lockstep_timeout=2.0)
+    held = client.listen_to_held()
+    try:
+        assert wait_until(lambda: client.joint_states, 20.0, client)  # the start state
+        assert wait_until(lambda: client.publisher.get_subscription_count() >= 1, 20.0, client)
+        client.spin_for(0.5)
+        # Reset before anyone answered the start state: the reset's state goes out at once
+        # (not the start's again), is the one waited on, and the lockstep runs from it.
+        reset = json.loads(client.call(Trigger, '/sim/reset', Trigger.Request()).message)
+        reset_ns = round(reset['sim_time_s'] * 1e9)
+        assert wait_until(lambda: stamp_ns(client.joint_states[-1]) == reset_ns, 10.0, client)
+        client.arm(np.array([HOME] * 50), reset_ns)
+        assert wait_until(lambda: len(client.answered) == 50, 30.0, client, 0.001)
+        assert client.answered_ns == [reset_ns + STEP_NS * k for k in range(50)]
+        assert held == []  # it never held: the reset came first
+    finally:
+        assert process.stop() == 0, (tmp_path / 'reset_in_handshake.log').read_text()
 
 
 def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path):

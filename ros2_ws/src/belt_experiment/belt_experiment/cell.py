@@ -98,12 +98,12 @@ class Cell:
         controller has answered its start state, so its hold says both are up and in
         lockstep.
         """
-        self.graph.start('sim', hold_until_reset=True)
-        for name in ('hybrid_controller', 'operator', 'recorder'):
-            self.graph.start(name)
-        if planner:
-            self.graph.start('planner', **self.planner_overrides)
         try:
+            self.graph.start('sim', hold_until_reset=True)
+            for name in ('hybrid_controller', 'operator', 'recorder'):
+                self.graph.start(name)
+            if planner:
+                self.graph.start('planner', **self.planner_overrides)
             rclpy.init()
             self.client = ExperimentClient(self.graph.check, self.timing.service_timeout)
             self.client.wait_held(0.0, self.timing.service_timeout,
@@ -114,6 +114,7 @@ class Cell:
             # domain answered the next run's calls beside that run's own (two recorders
             # wrote each episode).
             self.stop()
+            rclpy.try_shutdown()  # also when the client was never made
             raise
 
     def stop(self) -> dict[str, int]:

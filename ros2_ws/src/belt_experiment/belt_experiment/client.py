@@ -62,7 +62,7 @@ class ExperimentClient(LeanNode):
         self.target_pulley: PoseStamped | None = None  # the newest
         self.create_subscription(PoseStamped, TARGET_PULLEY_TOPIC, self._on_target_pulley,
                                  LATCHED_QOS)
-        self.held_ns: int | None = None  # sim time of the sim's newest hold by its schedule
+        self.held_ns: int | None = None  # sim time of the sim's newest hold (/sim/held)
         self.create_subscription(Clock, HELD_TOPIC, self._on_held, LATCHED_QOS)
         self._service_clients: dict[str, object] = {}
 
@@ -98,7 +98,8 @@ class ExperimentClient(LeanNode):
             self.destroy_subscription(subscription)
 
     def wait_held(self, hold_at: float, timeout: float, what: str) -> None:
-        """Until the sim holds by its schedule at `hold_at` (s) or later (`/sim/held`)."""
+        """Until the sim holds (by its schedule, or at its start until the first reset)
+        at `hold_at` (s) or later (`/sim/held`)."""
         target_ns = seconds_to_nanoseconds(hold_at)
         self.spin_until(lambda: self.held_ns is not None and self.held_ns >= target_ns,
                         timeout, what)

@@ -61,6 +61,15 @@ def _skip_string(raw: bytes, offset: int) -> int:
     return offset + 4 + _uint32(raw, offset)
 
 
+def _deserialized(raw: bytes, message_type: type):
+    """rclpy's message object of a message in another encapsulation; DecodeError when the
+    bytes are none (rclpy raises a RuntimeError)."""
+    try:
+        return deserialize_message(raw, message_type)
+    except RuntimeError as error:
+        raise DecodeError(f'not a {message_type.__name__}: {error}') from error
+
+
 def _stamp_ns(raw: bytes) -> int:
     """The header stamp (builtin_interfaces/Time: int32 sec, uint32 nanosec) in ns."""
     sec = int.from_bytes(raw[HEADER:HEADER + 4], 'little', signed=True)
@@ -88,7 +97,7 @@ class JointStateReader:
         the positions are returned as sent, NaN included: checking them is the caller's.
         """
         if raw[:2] != CDR_LITTLE_ENDIAN:
-            return self._read_message(deserialize_message(raw, JointState))
+            return self._read_message(_deserialized(raw, JointState))
         layout = self._layout
         if layout is None or raw[HEADER + 8:HEADER + 8 + len(layout[0])] != layout[0]:
             layout = self._layout = self._learn_layout(raw)
@@ -103,7 +112,7 @@ class JointStateReader:
         placed where it is (a simulator's reset), not one servoed there, whose encoders
         always show a little motion. False without velocities."""
         if raw[:2] != CDR_LITTLE_ENDIAN or self._layout is None:
-            velocity = deserialize_message(raw, JointState).velocity
+            velocity = _deserialized(raw, JointState).velocity
             return len(velocity) > 0 and not np.any(np.asarray(velocity))
         _, offset, count, _ = self._layout
         offset = _align(offset + 8 * count, 4)
@@ -176,7 +185,7 @@ def read_stamped(raw: bytes, message_type: type) -> tuple[int, str, np.ndarray]:
     a PoseStamped's [x, y, z, qx, qy, qz, qw], a Vector3Stamped's [x, y, z]."""
     count, values = STAMPED_VALUES[message_type]
     if raw[:2] != CDR_LITTLE_ENDIAN:
-        message = deserialize_message(raw, message_type)
+        message = _deserialized(raw, message_type)
         return (time_to_nanoseconds(message.header.stamp), message.header.frame_id,
                 np.array(values(message), dtype=float))
     frame_start = HEADER + 12

@@ -106,6 +106,9 @@ def test_joint_state_faults_are_named():
             reader.read(raw[:cut])
     _, q = reader.read(joint_state(JOINTS, [np.nan] + [0.0] * 5))
     assert np.isnan(q[0])  # values pass as sent: the controller checks them
+    # Bytes in another encapsulation go to rclpy, whose failure is a DecodeError too.
+    with pytest.raises(DecodeError, match='not a JointState'):
+        reader.read(b'\x00\x00' + b'\xff' * 40)
 
 
 def test_other_encapsulations_are_read_through_rclpy():
@@ -149,6 +152,8 @@ def test_stamped_messages_read_like_rclpy(message_type, count):
             np.testing.assert_array_equal(read, values)
     with pytest.raises(DecodeError, match='ends inside its values'):
         read_stamped(serialize_message(message_type())[:30], message_type)
+    with pytest.raises(DecodeError, match=f'not a {message_type.__name__}'):
+        read_stamped(b'\x00\x00' + b'\xff' * 40, message_type)
 
 
 def test_commands_deserialize_to_the_values_written():

@@ -152,6 +152,8 @@ class SimNode(AnsweringNode):
         # hold_until_reset, fast mode: the start state waits for a controller's first
         # command, as a reset's does (_run), and the sim holds from then until the first reset.
         self._hold_for_command = self.time_mode == 'fast' and config.hold_until_reset
+        self._published_resets = 0  # the resets before the state published last
+        self._with_belt = world.belt is not None  # a world's belt stays for good
         self._publish_latched()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='physics', daemon=True)
@@ -282,8 +284,9 @@ class SimNode(AnsweringNode):
         next_tick = time.monotonic()
         while not self._stop.is_set():
             try:
-                if self._held_by_schedule():
-                    self._announce_held()
+                held_ns = self._held_at()
+                if held_ns is not None:
+                    self._announce_held(held_ns)
                     self._stop.wait(0.01)  # until the next reset
                     continue
                 self._commands.take()  # what came since the last wait
@@ -293,40 +296,7 @@ class SimNode(AnsweringNode):
                     return
                 raise
             if fast and not stepped:
-                # Just reset: the episode's first command decides its step 1, so wait for it
-                # (however long the controller takes to see the reset state).
-                alone_since = offered = time.monotonic()
-                while not self._stop.is_set():
-                    arrived = self._commands.wait(0.1)
-                    with self._input_lock:
-                        commanded = self._pending_command is not None
-                    if commanded:
-                        break
-                    if arrived:
-                        # The reset's wake-up itself (or a refused command), not the
-                        # episode's first command: keep waiting for that one.
-                        continue
-                    if time.monotonic() - offered < REOFFER_AFTER:
-                        continue
-                    # A controller that joined after the reset state went out has not seen
-                    # it: offer it again (the same message, the same stamp). Not sooner: a
-                    # controller that did see it, only slowly, would answer it twice.
-                    offered = time.monotonic()
-                    with self._input_lock:
-                        self._stale_answers = 0  # none is coming any more
-                        if self._discarded_command is not None:
-                            # It was the reset state's answer after all (the state before
-                            # had been lost on its way to the controller).
-                            self._pending_command = self._discarded_command
-                            break
-                    self._send_state(self.world.belt is not None)
-                    if self.count_publishers(COMMAND_TOPIC) > 0:
-                        alone_since = time.monotonic()
-                    elif (time.monotonic() - alone_since > NO_CONTROLLER_WAIT
-                          and not self._holding_until_reset()):
-                        break  # nobody to wait for: free-run
-                with self._world_lock:
-                    self._hold_for_command = False
+                self._wait_for_first_command()
             elif fast:
                 self._lockstep()
                 self._wait_for_push()
@@ -341,10 +311,52 @@ class SimNode(AnsweringNode):
                 elif delay < -0.1:
                     next_tick = time.monotonic()  # fell far behind (e.g. suspended): resync
 
+    def _wait_for_first_command(self) -> None:
+        """Fast mode, the state just published a reset's (or, with hold_until_reset, the
+        start's): wait for the first command, which decides the next step, however long the
+        controller takes to see that state. A reset meanwhile ends the wait: its own state
+        goes out next, and is waited on."""
+        def reset_since() -> bool:
+            return self._stats['resets'] != self._published_resets
+        alone_since = offered = time.monotonic()
+        while not self._stop.is_set() and not reset_since():
+            arrived = self._commands.wait(0.1)
+            with self._input_lock:
+                commanded = self._pending_command is not None
+            if commanded:
+                break
+            if arrived:
+                # The reset's wake-up itself (or a refused command), not the first command:
+                # keep waiting for that one.
+                continue
+            if time.monotonic() - offered < REOFFER_AFTER:
+                continue
+            # A controller that joined after the state went out has not seen it: offer it
+            # again (the same messages, the same stamp). Not sooner: a controller that did
+            # see it, only slowly, would answer it twice.
+            offered = time.monotonic()
+            with self._input_lock:
+                self._stale_answers = 0  # none is coming any more
+                if self._discarded_command is not None:
+                    # It was the reset state's answer after all (the state before had been
+                    # lost on its way to the controller).
+                    self._pending_command = self._discarded_command
+                    break
+            self._send_state()
+            if self.count_publishers(COMMAND_TOPIC) > 0:
+                alone_since = time.monotonic()
+            elif (time.monotonic() - alone_since > NO_CONTROLLER_WAIT
+                  and not self._holding_until_reset()):
+                break  # nobody to wait for: free-run
+        with self._world_lock:
+            if not reset_since():  # else the new reset's state is still to be answered
+                self._hold_for_command = False
+
     def _publish_state(self) -> bool:
         """Step the world (unless holding at a reset) and publish its state; True if stepped."""
         world, messages = self.world, self._messages
         with self._world_lock:
+            self._published_resets = self._stats['resets']  # the state's reset
             step = not self._hold_for_command
             if step:
                 self._apply_inputs()
@@ -389,10 +401,10 @@ class SimNode(AnsweringNode):
         joint_state.effort = reading.effort.tolist()
         if markers is not None:
             self.marker_publisher.publish(markers)
-        self._send_state(belt is not None)
+        self._send_state()
         return step
 
-    def _send_state(self, with_belt: bool) -> None:
+    def _send_state(self) -> None:
         """Publish the state the messages hold: /clock, the wrenches, the belt's, and last
         the joint state (a lockstep controller steps on it, the step's other inputs sent).
         Again for a controller that joined late: the same messages, the same stamps."""
@@ -400,7 +412,7 @@ class SimNode(AnsweringNode):
         self.clock_publisher.publish(messages['clock'])
         self.wrench_publisher.publish(messages['wrench'])
         self.handle_publisher.publish(messages['handle'])
-        if with_belt:
+        if self._with_belt:
             self.belt_state_publisher.publish(messages['belt'])
         self.joint_state_publisher.publish(messages['joints'])
 
@@ -423,21 +435,23 @@ class SimNode(AnsweringNode):
         """`hold_until_reset`, and no reset yet."""
         return self.parameters.config.hold_until_reset and self._stats['resets'] == 0
 
-    def _held_by_schedule(self) -> bool:
-        """Whether the sim has reached `schedule.hold_at` (after the last reset), or holds
-        until the first reset (`hold_until_reset`, once a controller in fast mode has
-        answered the start state)."""
+    def _held_at(self) -> int | None:
+        """The sim time (ns) the sim holds at: by `schedule.hold_at` (after the last reset),
+        or until the first reset (`hold_until_reset`, once a controller in fast mode has
+        answered the start state); None when it steps on. Read in one lock with the
+        schedule, so a reset cannot slip in between."""
         hold_at = seconds_to_nanoseconds(self.parameters.config.hold_at)
         with self._world_lock:
+            now_ns = self._total_steps * self._step_ns
             if self._holding_until_reset():
-                return not self._hold_for_command
-            return (self._reset_ns < hold_at and not self._hold_for_command
-                    and self._total_steps * self._step_ns >= hold_at)
+                held = not self._hold_for_command
+            else:
+                held = (self._reset_ns < hold_at and not self._hold_for_command
+                        and now_ns >= hold_at)
+            return now_ns if held else None
 
-    def _announce_held(self) -> None:
-        """Once for each hold by the schedule: its sim time on /sim/held (latched)."""
-        with self._world_lock:
-            held_ns = self._total_steps * self._step_ns
+    def _announce_held(self, held_ns: int) -> None:
+        """Once for each hold: its sim time on /sim/held (latched)."""
         if held_ns != self._announced_hold_ns:  # only the physics thread gets here
             self._announced_hold_ns = held_ns
             self.held_publisher.publish(Clock(clock=time_message(held_ns)))
