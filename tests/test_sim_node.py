@@ -68,6 +68,12 @@ class SimClient(Node):
             WrenchStamped, '/handle/wrench', lambda m: self.handle_forces.append(np.array(
                 [m.wrench.force.x, m.wrench.force.y, m.wrench.force.z])), RELIABLE_ALL)
 
+    def connect_to_sim(self) -> None:
+        """Until the command publisher is matched (a command sent before would be lost),
+        and a moment longer for the sim's discovery to see this controller too."""
+        assert wait_until(lambda: self.publisher.get_subscription_count() >= 1, 20.0, self)
+        self.spin_for(0.5)
+
     def listen_to_held(self) -> list[int]:
         """The sim times (ns) the sim says it holds at on /sim/held, as they come."""
         held: list[int] = []
@@ -151,8 +157,7 @@ def scripted_commands(steps: int) -> np.ndarray:
 def lockstep_episode(client: SimClient, commands: np.ndarray) -> tuple[dict, float]:
     """Reset the sim, answer every state with the next command; returns results and the
     wall time the episode took."""
-    assert wait_until(lambda: client.publisher.get_subscription_count() >= 1, 20.0, client)
-    client.spin_for(0.5)  # let the sim's discovery see this controller too
+    client.connect_to_sim()
     reply = client.call(Trigger, '/sim/reset', Trigger.Request())
     assert reply.success, reply.message
     began = time.monotonic()
@@ -329,8 +334,7 @@ def test_held_until_reset_the_sim_takes_no_step_before_the_first_reset(client, t
         assert {stamp_ns(m) for m in client.joint_states} == {0} and held == []
         # A controller answers it (once its command publisher is matched: a command sent
         # before would be lost): in lockstep, the sim holds at 0 and publishes nothing more.
-        assert wait_until(lambda: client.publisher.get_subscription_count() >= 1, 20.0, client)
-        client.spin_for(0.5)  # let the sim's discovery see this controller too
+        client.connect_to_sim()
         client.arm(np.array([HOME]), 0)
         assert wait_until(lambda: held, 20.0, client)
         assert held == [0] and client.answered_ns == [0]
@@ -358,8 +362,7 @@ def test_a_reset_before_the_start_is_answered_is_the_state_waited_on(client, tmp
     held = client.listen_to_held()
     try:
         assert wait_until(lambda: client.joint_states, 20.0, client)  # the start state
-        assert wait_until(lambda: client.publisher.get_subscription_count() >= 1, 20.0, client)
-        client.spin_for(0.5)
+        client.connect_to_sim()
         # Reset before anyone answered the start state: the reset's state goes out at once
         # (not the start's again), is the one waited on, and the lockstep runs from it.
         reset = json.loads(client.call(Trigger, '/sim/reset', Trigger.Request()).message)
