@@ -1,5 +1,5 @@
 """Benchmark the controller's tool pose publication: from a message object (the baseline)
-and from CDR bytes (serialized.PoseStampedWriter, what the controller does).
+and from CDR bytes (serialized.StampedWriter, what the controller does).
 
     source scripts/env.sh && python bench/state_publish.py --json out/bench/state_publish.json
 
@@ -26,7 +26,7 @@ from geometry_msgs.msg import PoseStamped
 
 from belt_common.messages import matrix_to_pose, matrix_to_pose_values
 from belt_common.qos import STATE_PUBLISHER_QOS
-from hybrid_controller.serialized import PoseStampedWriter
+from hybrid_controller.serialized import StampedWriter
 
 TOPIC = '/bench/tool_pose'
 SINK = f'''
@@ -65,7 +65,7 @@ def main() -> int:
         transform[:3, 3] = [0.61, -0.24, 0.375]
         message = PoseStamped()
         message.header.frame_id = 'base'
-        writer = PoseStampedWriter('base')
+        writer = StampedWriter(PoseStamped, 'base')
 
         def from_message(stamp_ns: int) -> None:
             message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, 10**9)

@@ -13,10 +13,11 @@ import threading
 from collections import deque
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
 
 from belt_common.messages import matrix_to_pose_values
 from belt_common.realtime import request_realtime_priority
-from hybrid_controller.serialized import CommandWriter, PoseStampedWriter, Vector3StampedWriter
+from hybrid_controller.serialized import CommandWriter, StampedWriter
 
 STATE_QUEUE = 1000  # tool poses and corrections waiting for their thread (1 s at 500 Hz)
 
@@ -30,8 +31,8 @@ class LoopOutputs:
         self._command_writer = CommandWriter(dof)
         self._tool_pose_publisher = tool_pose_publisher
         self._correction_publisher = correction_publisher
-        self._tool_pose_writer = PoseStampedWriter(base_frame)
-        self._correction_writer = Vector3StampedWriter(base_frame)
+        self._tool_pose_writer = StampedWriter(PoseStamped, base_frame)
+        self._correction_writer = StampedWriter(Vector3Stamped, base_frame)
         self._context, self._logger = context, logger
         self._queue: deque[tuple[str, int, np.ndarray]] = deque(maxlen=STATE_QUEUE)
         self._ready = threading.Event()

@@ -60,8 +60,7 @@ from hybrid_controller.operator_model import (
 )
 from hybrid_controller.serialized import (
     DecodeError,
-    Vector3StampedWriter,
-    WrenchStampedWriter,
+    StampedWriter,
     read_stamped,
 )
 
@@ -126,8 +125,8 @@ class OperatorNode(AnsweringNode):
         self.intended_publisher = self.create_publisher(Vector3Stamped, '~/intended_correction',
                                                         STATE_PUBLISHER_QOS)
         # Written under the state lock only, as everything that publishes is.
-        self._push_writer = WrenchStampedWriter(PUSH_FRAME)
-        self._intended_writer = Vector3StampedWriter(PUSH_FRAME)
+        self._push_writer = StampedWriter(WrenchStamped, PUSH_FRAME)
+        self._intended_writer = StampedWriter(Vector3Stamped, PUSH_FRAME)
         self.create_subscription(String, TRUTH_TOPIC, self._locked(self._on_truth), LATCHED_QOS)
         self.create_subscription(Path, config.reference_topic, self._locked(self._on_reference),
                                  LATCHED_QOS)

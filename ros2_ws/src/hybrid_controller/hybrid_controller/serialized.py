@@ -25,6 +25,7 @@ both against rclpy's own serialization.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
@@ -201,21 +202,18 @@ class _ValuesTemplate:
     """Serialized messages of one type whose last 8 * `count` bytes are float64s, from the
     bytes rclpy serializes for `message` with those values (and a stamped message's header
     stamp) overwritten in place. Its strings and sequences never change length, so neither does
-    the layout; the constructor checks it by reading a written probe back through rclpy."""
+    the layout; the constructor checks it by reading a written probe back through rclpy
+    (`values` reads the float64s from the message object)."""
 
-    def __init__(self, message, count: int, stamped: bool) -> None:
+    def __init__(self, message, count: int, values: Callable, stamped: bool) -> None:
         self._type, self.count, self._stamped = type(message), count, stamped
         self._template = bytearray(serialize_message(message))
         self._values_offset = len(self._template) - 8 * count
         probe, probe_ns = np.arange(1.0, count + 1.0), 12_345_678_901
         decoded = deserialize_message(self._write(probe, probe_ns), self._type)
-        if not np.array_equal(self._values(decoded), probe) or (
+        if not np.array_equal(values(decoded), probe) or (
                 stamped and time_to_nanoseconds(decoded.header.stamp) != probe_ns):
             raise RuntimeError(f'unexpected CDR layout of {self._type.__name__}')
-
-    @staticmethod
-    def _values(message) -> list[float]:
-        raise NotImplementedError
 
     def _write(self, values, stamp_ns: int | None = None) -> bytes:
         values = np.asarray(values, dtype=_FLOAT64)
@@ -232,49 +230,22 @@ class CommandWriter(_ValuesTemplate):
     """Serialized `std_msgs/Float64MultiArray` commands of `size` values (no dimensions)."""
 
     def __init__(self, size: int) -> None:
-        super().__init__(Float64MultiArray(data=[0.0] * size), size, stamped=False)
-
-    @staticmethod
-    def _values(message) -> list[float]:
-        return list(message.data)
+        super().__init__(Float64MultiArray(data=[0.0] * size), size,
+                         lambda message: list(message.data), stamped=False)
 
     def write(self, values: np.ndarray) -> bytes:
         return self._write(values)
 
 
-class PoseStampedWriter(_ValuesTemplate):
-    """Serialized `geometry_msgs/PoseStamped`s in frame `frame_id`."""
+class StampedWriter(_ValuesTemplate):
+    """Serialized messages of a STAMPED_VALUES type in frame `frame_id`: a PoseStamped's
+    position x y z, orientation x y z w (messages.matrix_to_pose_values), a
+    Vector3Stamped's x y z, a WrenchStamped's [fx, fy, fz, tx, ty, tz]."""
 
-    def __init__(self, frame_id: str) -> None:
-        super().__init__(PoseStamped(header=Header(frame_id=frame_id)), 7, stamped=True)
-
-    _values = staticmethod(pose_values)
+    def __init__(self, message_type: type, frame_id: str) -> None:
+        count, values = STAMPED_VALUES[message_type]
+        super().__init__(message_type(header=Header(frame_id=frame_id)), count, values,
+                         stamped=True)
 
     def write(self, stamp_ns: int, values: np.ndarray) -> bytes:
-        """`values`: position x y z, orientation x y z w (messages.matrix_to_pose_values)."""
         return self._write(values, stamp_ns)
-
-
-class Vector3StampedWriter(_ValuesTemplate):
-    """Serialized `geometry_msgs/Vector3Stamped`s in frame `frame_id`."""
-
-    def __init__(self, frame_id: str) -> None:
-        super().__init__(Vector3Stamped(header=Header(frame_id=frame_id)), 3, stamped=True)
-
-    _values = staticmethod(vector_values)
-
-    def write(self, stamp_ns: int, vector: np.ndarray) -> bytes:
-        return self._write(vector, stamp_ns)
-
-
-class WrenchStampedWriter(_ValuesTemplate):
-    """Serialized `geometry_msgs/WrenchStamped`s in frame `frame_id`."""
-
-    def __init__(self, frame_id: str) -> None:
-        super().__init__(WrenchStamped(header=Header(frame_id=frame_id)), 6, stamped=True)
-
-    _values = staticmethod(wrench_values)
-
-    def write(self, stamp_ns: int, wrench: np.ndarray) -> bytes:
-        """`wrench`: [fx, fy, fz, tx, ty, tz]."""
-        return self._write(wrench, stamp_ns)

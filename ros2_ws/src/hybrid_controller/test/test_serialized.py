@@ -16,9 +16,7 @@ from hybrid_controller.serialized import (
     CommandWriter,
     DecodeError,
     JointStateReader,
-    PoseStampedWriter,
-    Vector3StampedWriter,
-    WrenchStampedWriter,
+    StampedWriter,
     read_stamped,
 )
 
@@ -171,7 +169,7 @@ def test_stamped_writers_deserialize_to_the_stamps_frames_and_values_written():
     transform[:3, :3] = Rotation.from_euler('xyz', [0.3, -1.2, 2.9]).as_matrix()
     transform[:3, 3] = [0.61, -0.24, 0.375]
     for frame in ('base', 'base_link_inertia', ''):
-        poses, vectors = PoseStampedWriter(frame), Vector3StampedWriter(frame)
+        poses, vectors = StampedWriter(PoseStamped, frame), StampedWriter(Vector3Stamped, frame)
         for stamp_ns in (0, 2_000_000, 7_999_999_999):
             pose = deserialize_message(poses.write(stamp_ns, matrix_to_pose_values(transform)),
                                        PoseStamped)
@@ -186,15 +184,15 @@ def test_stamped_writers_deserialize_to_the_stamps_frames_and_values_written():
             assert vector.header.stamp.sec * 1_000_000_000 + vector.header.stamp.nanosec == \
                 stamp_ns
             assert [vector.vector.x, vector.vector.y, vector.vector.z] == [1e-3, -2.5, 0.0]
-    wrenches = WrenchStampedWriter('base_link')
+    wrenches = StampedWriter(WrenchStamped, 'base_link')
     push = np.array([3.5, -0.25, 12.0, 0.0, 0.0, 0.0])
     assert deserialize_message(wrenches.write(1_010_000_000, push), WrenchStamped) == \
         stamped(WrenchStamped, 'base_link', 1_010_000_000, push)
     # A stamp before the epoch, as builtin_interfaces/Time has it (and rclpy's messages).
-    vector = deserialize_message(Vector3StampedWriter('base').write(-1, np.zeros(3)),
+    vector = deserialize_message(StampedWriter(Vector3Stamped, 'base').write(-1, np.zeros(3)),
                                  Vector3Stamped)
     assert (vector.header.stamp.sec, vector.header.stamp.nanosec) == (-1, 999_999_999)
     with pytest.raises(ValueError, match='3 values'):
-        Vector3StampedWriter('base').write(0, np.zeros(7))
+        StampedWriter(Vector3Stamped, 'base').write(0, np.zeros(7))
     with pytest.raises(struct.error):  # past int32 seconds: refused, as rclpy's field is
-        PoseStampedWriter('base').write(2 ** 31 * 1_000_000_000, np.zeros(7))
+        StampedWriter(PoseStamped, 'base').write(2 ** 31 * 1_000_000_000, np.zeros(7))
