@@ -20,7 +20,7 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from belt_common.kinematics import Kinematics
-from belt_common.messages import time_to_nanoseconds
+from belt_common.messages import time_message, time_to_nanoseconds
 from belt_common.process_graph import NodeProcess
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS
 from belt_common.service_calls import call_service, set_parameters
@@ -374,6 +374,53 @@ def test_a_reset_before_the_start_is_answered_is_the_state_waited_on(client, tmp
         assert held == []  # it never held: the reset came first
     finally:
         assert process.stop() == 0, (tmp_path / 'reset_in_handshake.log').read_text()
+
+
+def test_a_push_stamped_before_a_reset_is_not_applied_after_it(client, tmp_path):
+    # A pusher acts on a tick once it sees a later state, so its last push of an episode
+    # goes out after the reset; due after it (its stamp + human_delay), it used to land in
+    # the new episode or not by the middleware's timing: a bench's episode once differed.
+    handle: dict[int, float] = {}  # the handle's sensor, which reads the push alone: x (N)
+    client.create_subscription(
+        WrenchStamped, '/handle/wrench',
+        lambda m: handle.__setitem__(stamp_ns(m), m.wrench.force.x), RELIABLE_ALL)
+    process = start_sim(tmp_path, 'stale_push', time_mode='fast', seed=3, with_belt=False,
+                        lockstep_timeout=2.0, human_delay=0.03)
+    delay_ns, steps = 30_000_000, 50
+
+    def episode(push_stamps) -> np.ndarray:
+        """Reset; 10 N pushes stamped `push_stamps` (ns after the reset's state) sent before
+        the first command; the handle's readings of the steps once the first is due."""
+        reset = json.loads(client.call(Trigger, '/sim/reset', Trigger.Request()).message)
+        reset_ns = round(reset['sim_time_s'] * 1e9)
+        for offset in push_stamps:
+            push = WrenchStamped()
+            push.header.frame_id = 'base_link'
+            push.header.stamp = time_message(reset_ns + offset)
+            push.wrench.force.x = 10.0
+            client.human.publish(push)
+        client.spin_for(0.5)  # delivered before the first step
+        client.answered, client.answered_ns = [], []
+        client.arm(np.array([HOME] * steps), reset_ns)
+        assert wait_until(lambda: len(client.answered) == steps, 30.0, client, 0.001)
+        client.spin_for(0.2)
+        due_ns = reset_ns + push_stamps[0] + delay_ns
+        return np.array([handle[t] for t in client.answered_ns if t > due_ns])
+
+    try:
+        assert wait_until(lambda: client.joint_states, 20.0, client)
+        assert wait_until(lambda: client.human.get_subscription_count() >= 1, 20.0, client)
+        client.connect_to_sim()
+        # One step before the reset's state: the episode before's, dropped.
+        stale = episode([-STEP_NS])
+        # At the reset's state and after (every 10 ms, so the lockstep never waits for one):
+        # applied from its due step on.
+        own = episode(list(range(0, 60_000_000, 10_000_000)))
+        assert len(stale) > 20 and len(own) > 20
+        assert abs(np.mean(stale)) < 0.5, np.mean(stale)  # the handle's noise: 0.5 N a sample
+        assert np.mean(own) == pytest.approx(10.0, abs=0.5)
+    finally:
+        assert process.stop() == 0, (tmp_path / 'stale_push.log').read_text()
 
 
 def test_bad_commands_are_refused_and_a_push_reads_on_the_wrist(client, tmp_path):

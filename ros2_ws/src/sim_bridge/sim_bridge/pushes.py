@@ -1,7 +1,10 @@
 """The person's pushes on the tool, by the sim time they are due from (pure: no rclpy).
 
-A push stamped t is due from t + `human_delay` (sim ns) until a newer push is due. In the
-fast lockstep, once a push has come after the last reset, the physics waits before each
+A push stamped t is due from t + `human_delay` (sim ns) until a newer push is due. One
+stamped before the last reset's state is the episode before's, whenever it comes: the
+pusher acts on a tick once it sees a later state, so its last ticks before a reset go out
+after it (and one due after the reset would land in the new episode, or not, by the
+middleware's timing). In the fast lockstep, once a push has come after the last reset, the physics waits before each
 step until it holds a push due at or after that step: the pusher's pushes come in stamp
 order, so one due later proves that every push due by then has come. Times are integer ns,
 so the same comparisons come out the same in every episode, at whatever sim time it runs.
@@ -34,10 +37,11 @@ class PushQueue:
             self._reset_ns = reset_ns
         self._arrived.set()  # ends a wait on a step from before the reset
 
-    def add(self, due_ns: int, force: np.ndarray, torque: np.ndarray) -> bool:
-        """A push due from `due_ns` (base frame); False if due before the last reset."""
+    def add(self, stamp_ns: int, due_ns: int, force: np.ndarray, torque: np.ndarray) -> bool:
+        """A push stamped `stamp_ns`, due from `due_ns` (base frame); False, dropped, if
+        stamped before the last reset's state or due by it."""
         with self._lock:
-            if due_ns <= self._reset_ns:
+            if stamp_ns < self._reset_ns or due_ns <= self._reset_ns:
                 return False
             self._pushes.append((due_ns, force, torque))
             self._flowing = self.lockstep

@@ -10,7 +10,8 @@ Speaks the UR driver's interface (`/joint_states`, `/force_torque_sensor_broadca
   waits up to `lockstep_timeout` for a command; the first one to arrive is applied at step
   k+1. When none comes in time it steps on with the last command and counts a miss. With no
   publisher on the command topic at all it free-runs without waiting. A person's push
-  (`/human/wrench`) stamped t is applied at the first step at or after t + `human_delay`;
+  (`/human/wrench`) stamped t is applied at the first step at or after t + `human_delay`
+  (one stamped before the last reset's state is dropped: the episode before's);
   once pushes come after a reset, the sim waits (up to `lockstep_timeout`) for the push that
   is due before each step, so the same pushes land on the same steps however fast each
   process runs. A recorder that reports its progress (`recorder_progress_topic`) is waited
@@ -49,7 +50,12 @@ from visualization_msgs.msg import MarkerArray
 
 from belt_common.answering_node import AnsweringNode
 from belt_common.inbox import Inbox
-from belt_common.messages import matrix_to_pose, seconds_to_nanoseconds, time_message
+from belt_common.messages import (
+    matrix_to_pose,
+    seconds_to_nanoseconds,
+    time_message,
+    time_to_nanoseconds,
+)
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
@@ -217,11 +223,11 @@ class SimNode(AnsweringNode):
                                    throttle_duration_sec=1.0)
             return
         if self.time_mode == 'fast':
-            due = (message.header.stamp.sec * 10 ** 9 + message.header.stamp.nanosec
-                   + seconds_to_nanoseconds(self.parameters.config.human_delay))
+            stamp = time_to_nanoseconds(message.header.stamp)
+            due = stamp + seconds_to_nanoseconds(self.parameters.config.human_delay)
         else:  # stamped on another clock: due at once
-            due = self._total_steps * self._step_ns
-        if self._pushes.add(due, rotation @ force, rotation @ torque):
+            stamp = due = self._total_steps * self._step_ns
+        if self._pushes.add(stamp, due, rotation @ force, rotation @ torque):
             self._stats['human_wrenches'] += 1
 
     # --- services ------------------------------------------------------------------------
