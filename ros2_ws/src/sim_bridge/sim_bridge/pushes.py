@@ -4,10 +4,11 @@ A push stamped t is due from t + `human_delay` (sim ns) until a newer push is du
 stamped before the last reset's state is the episode before's, whenever it comes: the
 pusher acts on a tick once it sees a later state, so its last ticks before a reset go out
 after it (and one due after the reset would land in the new episode, or not, by the
-middleware's timing). In the fast lockstep, once a push has come after the last reset, the physics waits before each
-step until it holds a push due at or after that step: the pusher's pushes come in stamp
-order, so one due later proves that every push due by then has come. Times are integer ns,
-so the same comparisons come out the same in every episode, at whatever sim time it runs.
+middleware's timing). In the fast lockstep, once a push has come after the last reset,
+the physics waits before each step until it holds a push due at or after that step: the
+pusher's pushes come in stamp order, so one due later proves that every push due by then
+has come. Times are integer ns, so the same comparisons come out the same in every
+episode, at whatever sim time it runs.
 """
 
 from __future__ import annotations
