@@ -9,16 +9,23 @@ import pinocchio as pin
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Pose, PoseStamped
 from nav_msgs.msg import Path
-from scipy.spatial.transform import Rotation
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from belt_common.joint_path import JointPath
 
 
 def pose_to_matrix(pose: Pose) -> np.ndarray:
-    transform = np.eye(4)
+    """The 4x4 transform of a pose, its quaternion normalized; ValueError for a quaternion
+    that has no direction (zero, or not finite)."""
     q = pose.orientation
-    transform[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
+    x, y, z, w = quaternion = np.array([q.x, q.y, q.z, q.w])
+    norm = float(np.linalg.norm(quaternion))
+    if not np.isfinite(norm) or norm == 0.0:
+        raise ValueError(f'orientation quaternion {quaternion.tolist()} cannot be normalized')
+    transform = np.eye(4)
+    # Pinocchio's conversion, as below: scipy's Rotation took a third of a second to import
+    # in every node, and so of each cell's start.
+    transform[:3, :3] = pin.Quaternion(w / norm, x / norm, y / norm, z / norm).toRotationMatrix()
     transform[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
     return transform
 

@@ -23,8 +23,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from belt_common.qos import NEWEST_DELIVERED_QOS, STATE_SUBSCRIBER_QOS
+from belt_common.serialized import JointStateReader, read_stamped
 from hybrid_controller.safety import SafetyMonitor, vector_problem
-from hybrid_controller.serialized import JointStateReader, read_stamped
 
 TARE_SAMPLES = 250  # 0.5 s of wrench readings at 500 Hz
 

@@ -17,7 +17,7 @@ from geometry_msgs.msg import PoseStamped, Vector3Stamped
 
 from belt_common.messages import matrix_to_pose_values
 from belt_common.realtime import request_realtime_priority
-from hybrid_controller.serialized import CommandWriter, StampedWriter
+from belt_common.serialized import CommandWriter, StampedWriter
 
 STATE_QUEUE = 1000  # tool poses and corrections waiting for their thread (1 s at 500 Hz)
 

@@ -50,6 +50,11 @@ from belt_common.messages import time_to_nanoseconds
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_QOS
+from belt_common.serialized import (
+    DecodeError,
+    StampedWriter,
+    read_stamped,
+)
 from belt_description.task_board import load_task_board
 from hybrid_controller.operator_config import NODE, PACKAGE, SETTINGS, build_config
 from hybrid_controller.operator_model import (
@@ -57,11 +62,6 @@ from hybrid_controller.operator_model import (
     OffsetIntention,
     SeatingIntention,
     SimulatedOperator,
-)
-from hybrid_controller.serialized import (
-    DecodeError,
-    StampedWriter,
-    read_stamped,
 )
 
 TRUTH_TOPIC = '/sim/truth'

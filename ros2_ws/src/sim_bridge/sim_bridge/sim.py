@@ -59,6 +59,7 @@ from belt_common.messages import (
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
+from belt_common.serialized import ClockWriter, JointStateWriter, StampedWriter
 from sim_bridge.markers import belt_markers
 from sim_bridge.pushes import PushQueue
 from sim_bridge.recorder_hold import RecorderHold
@@ -150,16 +151,17 @@ class SimNode(AnsweringNode):
         self._controller_present = False
         self._rate_window = (time.monotonic(), 0)
         self._real_time_factor = 0.0
-        self._messages = {'joints': JointState(name=self.joint_names),
-                          'wrench': WrenchStamped(), 'handle': WrenchStamped(),
-                          'belt': Vector3Stamped(), 'clock': Clock()}
-        self._messages['handle'].header.frame_id = world.robot_config.base_frame
-        self._messages['wrench'].header.frame_id = world.robot_config.tool_frame
+        # Each step's state goes out as CDR bytes (belt_common.serialized): from rclpy's
+        # message objects its five publications took a quarter of the physics thread.
+        self._writers = {'clock': ClockWriter(), 'joints': JointStateWriter(self.joint_names),
+                         'wrench': StampedWriter(WrenchStamped, world.robot_config.tool_frame),
+                         'handle': StampedWriter(WrenchStamped, world.robot_config.base_frame),
+                         'belt': StampedWriter(Vector3Stamped, '')}  # not a vector in space
+        self._state: dict[str, bytes] = {}  # the state published last, by topic
         # hold_until_reset, fast mode: the start state waits for a controller's first
         # command, as a reset's does (_run), and the sim holds from then until the first reset.
         self._hold_for_command = self.time_mode == 'fast' and config.hold_until_reset
         self._published_resets = 0  # the resets before the state published last
-        self._with_belt = world.belt is not None  # a world's belt stays for good
         self._publish_latched()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='physics', daemon=True)
@@ -360,7 +362,7 @@ class SimNode(AnsweringNode):
 
     def _publish_state(self) -> bool:
         """Step the world (unless holding at a reset) and publish its state; True if stepped."""
-        world, messages = self.world, self._messages
+        world, writers = self.world, self._writers
         with self._world_lock:
             self._published_resets = self._stats['resets']  # the state's reset
             step = not self._hold_for_command
@@ -372,7 +374,7 @@ class SimNode(AnsweringNode):
                 if healthy and world.fault is not None:
                     self.get_logger().error(f'simulation fault: {world.fault}; the belt is '
                                             'stopped until the next reset')
-            sim_time = self._total_steps * world.timestep
+            sim_ns = self._total_steps * self._step_ns
             with self._input_lock:
                 # A lockstep controller answers each state; a reset from now on knows an
                 # answer to this one is on its way (taken with the state, in the world's lock).
@@ -381,46 +383,36 @@ class SimNode(AnsweringNode):
             measured = world.wrench()
             handle_force = world.handle_force()
             belt = world.belt
-            if belt is not None:
-                messages['belt'].vector.x = belt.elongation()
-                messages['belt'].vector.y = world.elongation_rate
-                messages['belt'].vector.z = belt.tension()
+            belt_values = (None if belt is None else
+                           (belt.elongation(), world.elongation_rate, belt.tension()))
             markers = (belt_markers(belt, world.robot_config.base_frame)
                        if belt is not None and self._markers_due() else None)
-        sim_stamp = time_message(seconds_to_nanoseconds(sim_time))
-        stamp = sim_stamp if self.time_mode == 'fast' else self.get_clock().now().to_msg()
-        messages['clock'].clock = sim_stamp
-        wrench = messages['wrench']
-        wrench.header.stamp = stamp
-        (wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z,
-         wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z) = \
-            measured.tolist()
-        handle = messages['handle']
-        handle.header.stamp = stamp
-        handle.wrench.force.x, handle.wrench.force.y, handle.wrench.force.z = \
-            handle_force.tolist()
-        messages['belt'].header.stamp = stamp
-        joint_state = messages['joints']
-        joint_state.header.stamp = stamp
-        joint_state.position = reading.position.tolist()
-        joint_state.velocity = reading.velocity.tolist()
-        joint_state.effort = reading.effort.tolist()
+        stamp_ns = sim_ns if self.time_mode == 'fast' else self.get_clock().now().nanoseconds
+        state = {'clock': writers['clock'].write(sim_ns),
+                 'wrench': writers['wrench'].write(stamp_ns, measured),
+                 'handle': writers['handle'].write(stamp_ns,
+                                                   np.concatenate([handle_force, np.zeros(3)])),
+                 'joints': writers['joints'].write(stamp_ns, reading.position,
+                                                   reading.velocity, reading.effort)}
+        if belt_values is not None:
+            state['belt'] = writers['belt'].write(stamp_ns, belt_values)
+        self._state = state
         if markers is not None:
             self.marker_publisher.publish(markers)
         self._send_state()
         return step
 
     def _send_state(self) -> None:
-        """Publish the state the messages hold: /clock, the wrenches, the belt's, and last
-        the joint state (a lockstep controller steps on it, the step's other inputs sent).
-        Again for a controller that joined late: the same messages, the same stamps."""
-        messages = self._messages
-        self.clock_publisher.publish(messages['clock'])
-        self.wrench_publisher.publish(messages['wrench'])
-        self.handle_publisher.publish(messages['handle'])
-        if self._with_belt:
-            self.belt_state_publisher.publish(messages['belt'])
-        self.joint_state_publisher.publish(messages['joints'])
+        """Publish the state last written: /clock, the wrenches, the belt's, and last the
+        joint state (a lockstep controller steps on it, the step's other inputs sent).
+        Again for a controller that joined late: the same bytes, the same stamps."""
+        state = self._state
+        self.clock_publisher.publish(state['clock'])
+        self.wrench_publisher.publish(state['wrench'])
+        self.handle_publisher.publish(state['handle'])
+        if 'belt' in state:
+            self.belt_state_publisher.publish(state['belt'])
+        self.joint_state_publisher.publish(state['joints'])
 
     def _apply_inputs(self) -> None:
         """The inputs of the step about to be taken: the newest command, the push due at its

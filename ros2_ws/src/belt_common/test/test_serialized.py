@@ -1,5 +1,5 @@
-"""The loop's and the operator's CDR fast paths read and write exactly what rclpy's
-serialization does."""
+"""The CDR fast paths of the loop, the operator and the simulator read and write exactly
+what rclpy's serialization does."""
 
 import struct
 
@@ -7,15 +7,18 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from belt_common.messages import matrix_to_pose, matrix_to_pose_values, pose_to_matrix
-from hybrid_controller.serialized import (
+from belt_common.serialized import (
+    ClockWriter,
     CommandWriter,
     DecodeError,
     JointStateReader,
+    JointStateWriter,
     StampedWriter,
     read_stamped,
 )
@@ -196,3 +199,25 @@ def test_stamped_writers_deserialize_to_the_stamps_frames_and_values_written():
         StampedWriter(Vector3Stamped, 'base').write(0, np.zeros(7))
     with pytest.raises(struct.error):  # past int32 seconds: refused, as rclpy's field is
         StampedWriter(PoseStamped, 'base').write(2 ** 31 * 1_000_000_000, np.zeros(7))
+
+
+def test_joint_states_and_clocks_are_written_byte_for_byte_as_rclpy_serializes_them():
+    rng = np.random.default_rng(4)
+    writer, clocks = JointStateWriter(JOINTS), ClockWriter()
+    for stamp_ns in (0, 2_000_000, 12_036_000_000, 7_999_999_999):
+        position, velocity, effort = rng.normal(size=(3, 6))
+        expected = JointState(name=list(JOINTS), position=list(position),
+                              velocity=list(velocity), effort=list(effort))
+        expected.header.stamp.sec, expected.header.stamp.nanosec = divmod(stamp_ns, 10 ** 9)
+        assert writer.write(stamp_ns, position, velocity, effort) == \
+            serialize_message(expected)
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns, 10 ** 9)
+        assert clocks.write(stamp_ns) == serialize_message(clock)
+    # What the loop's reader makes of it: the stamp, the positions, at rest or not.
+    reader = JointStateReader(JOINTS)
+    stamp, q = reader.read(writer.write(4_000_000, np.arange(6.0), np.zeros(6), np.ones(6)))
+    assert stamp == 4_000_000 and np.array_equal(q, np.arange(6.0))
+    assert reader.at_rest(writer.write(4_000_000, np.arange(6.0), np.zeros(6), np.ones(6)))
+    with pytest.raises(ValueError, match='18 values'):
+        writer.write(0, np.zeros(6), np.zeros(6), np.zeros(5))

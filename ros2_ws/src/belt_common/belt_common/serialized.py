@@ -1,10 +1,11 @@
-"""The control loop's and the simulated operator's 500 Hz messages straight from and to
-their CDR bytes.
+"""500 Hz messages straight from and to their CDR bytes: the control loop's, the simulated
+operator's and the simulator's.
 
 The loop takes `/joint_states` and the wrist wrench as serialized messages, and publishes
 its joint command, tool pose and correction from serialized templates; the operator takes
 the tool pose, the correction and the belt state so, and publishes its push and intended
-correction so (operator.py). rclpy's conversion
+correction so (hybrid_controller's operator.py); the simulator publishes each step's
+/clock, joint state, wrenches and belt state so (sim_bridge's sim.py). rclpy's conversion
 between CDR and Python message objects (a Python object per field, each set through a
 checking property) cost the loop about 45 us per joint state, 15 us per wrench and 10 us
 per command in the running graph, a third of its cycle; reading the few numbers it needs
@@ -18,7 +19,7 @@ PoseStamped or a Vector3Stamped (`read_stamped`). The
 layout is plain CDR (XCDR1) as ROS 2 middlewares write it: a 4-byte encapsulation
 header, then the fields with each primitive aligned to its size from the end of that
 header. Messages in any other encapsulation (big-endian, say) are decoded by rclpy
-instead, so every valid message is read, only slower. `tests/test_serialized.py` checks
+instead, so every valid message is read, only slower. `test/test_serialized.py` checks
 both against rclpy's own serialization.
 """
 
@@ -30,6 +31,7 @@ from collections.abc import Callable
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
@@ -75,6 +77,29 @@ def _stamp_ns(raw: bytes) -> int:
     """The header stamp (builtin_interfaces/Time: int32 sec, uint32 nanosec) in ns."""
     sec = int.from_bytes(raw[HEADER:HEADER + 4], 'little', signed=True)
     return sec * 1_000_000_000 + int.from_bytes(raw[HEADER + 4:HEADER + 8], 'little')
+
+
+def _joint_names(raw: bytes) -> tuple[list[str], int]:
+    """A serialized JointState's joint names, and the offset after them."""
+    offset = _skip_string(raw, HEADER + 8)  # the frame id
+    offset = _align(offset, 4)
+    name_count = _uint32(raw, offset)
+    if name_count > len(raw):
+        raise DecodeError(f'joint state claims {name_count} names in {len(raw)} bytes')
+    offset += 4
+    names = []
+    for _ in range(name_count):
+        offset = _align(offset, 4)
+        length = _uint32(raw, offset)
+        names.append(raw[offset + 4:offset + 3 + length].decode('utf-8', 'replace'))
+        offset += 4 + length
+    return names, offset
+
+
+def _float64_sequence(raw: bytes, offset: int) -> tuple[int, int]:
+    """(offset of the values, their count) of the float64 sequence at `offset`."""
+    offset = _align(offset, 4)
+    return _align(offset + 4, 8), _uint32(raw, offset)
 
 
 class JointStateReader:
@@ -125,24 +150,12 @@ class JointStateReader:
         return not np.any(np.frombuffer(raw, _FLOAT64, count, offset))
 
     def _learn_layout(self, raw: bytes) -> tuple[bytes, int, int, np.ndarray]:
-        offset = _skip_string(raw, HEADER + 8)  # the frame id
-        offset = _align(offset, 4)
-        name_count = _uint32(raw, offset)
-        if name_count > len(raw):
-            raise DecodeError(f'joint state claims {name_count} names in {len(raw)} bytes')
-        offset += 4
-        names = []
-        for _ in range(name_count):
-            offset = _align(offset, 4)
-            length = _uint32(raw, offset)
-            names.append(raw[offset + 4:offset + 3 + length].decode('utf-8', 'replace'))
-            offset += 4 + length
+        names, offset = _joint_names(raw)
         order = self._order(names)
-        offset = _align(offset, 4)
-        count = _uint32(raw, offset)
-        if count != name_count:
-            raise DecodeError(f'joint state has {count} positions for {name_count} names')
-        return raw[HEADER + 8:offset + 4], _align(offset + 4, 8), count, order
+        positions, count = _float64_sequence(raw, offset)
+        if count != len(names):
+            raise DecodeError(f'joint state has {count} positions for {len(names)} names')
+        return raw[HEADER + 8:positions], positions, count, order
 
     def _order(self, names: list[str]) -> np.ndarray:
         missing = [name for name in self.joint_names if name not in names]
@@ -199,20 +212,23 @@ def read_stamped(raw: bytes, message_type: type) -> tuple[int, str, np.ndarray]:
 
 
 class _ValuesTemplate:
-    """Serialized messages of one type whose last 8 * `count` bytes are float64s, from the
-    bytes rclpy serializes for `message` with those values (and a stamped message's header
-    stamp) overwritten in place. Its strings and sequences never change length, so neither does
-    the layout; the constructor checks it by reading a written probe back through rclpy
-    (`values` reads the float64s from the message object)."""
+    """Serialized messages of one type from the bytes rclpy serializes for `message`, with
+    its float64 runs (`spans`: the byte offset and count of each, in the template) and its
+    stamp (where `stamp_of` reads it from a message object; None: unstamped) overwritten in
+    place. Its strings and sequences never change length, so neither does the layout; the
+    constructor checks it by reading a written probe back through rclpy (`values` reads the
+    float64s, in the order of the runs, from the message object)."""
 
-    def __init__(self, message, count: int, values: Callable, stamped: bool) -> None:
-        self._type, self.count, self._stamped = type(message), count, stamped
+    def __init__(self, message, spans: Callable[[bytes], list[tuple[int, int]]],
+                 values: Callable, stamp_of: Callable | None) -> None:
+        self._type, self._stamp_of = type(message), stamp_of
         self._template = bytearray(serialize_message(message))
-        self._values_offset = len(self._template) - 8 * count
-        probe, probe_ns = np.arange(1.0, count + 1.0), 12_345_678_901
+        self._spans = spans(bytes(self._template))
+        self.count = sum(count for _, count in self._spans)
+        probe, probe_ns = np.arange(1.0, self.count + 1.0), 12_345_678_901
         decoded = deserialize_message(self._write(probe, probe_ns), self._type)
         if not np.array_equal(values(decoded), probe) or (
-                stamped and time_to_nanoseconds(decoded.header.stamp) != probe_ns):
+                stamp_of is not None and time_to_nanoseconds(stamp_of(decoded)) != probe_ns):
             raise RuntimeError(f'unexpected CDR layout of {self._type.__name__}')
 
     def _write(self, values, stamp_ns: int | None = None) -> bytes:
@@ -220,18 +236,30 @@ class _ValuesTemplate:
         if values.shape != (self.count,):
             raise ValueError(f'a {self._type.__name__} takes {self.count} values, got shape '
                              f'{values.shape}')
-        if self._stamped:
+        if self._stamp_of is not None:
             struct.pack_into('<iI', self._template, HEADER, *divmod(stamp_ns, 1_000_000_000))
-        self._template[self._values_offset:] = values.tobytes()
+        taken = 0
+        for offset, count in self._spans:
+            self._template[offset:offset + 8 * count] = values[taken:taken + count].tobytes()
+            taken += count
         return bytes(self._template)
+
+
+def _last(count: int) -> Callable[[bytes], list[tuple[int, int]]]:
+    """The spans of a message whose last 8 * `count` bytes are its float64s."""
+    return lambda raw: [(len(raw) - 8 * count, count)]
+
+
+def _header_stamp(message):
+    return message.header.stamp
 
 
 class CommandWriter(_ValuesTemplate):
     """Serialized `std_msgs/Float64MultiArray` commands of `size` values (no dimensions)."""
 
     def __init__(self, size: int) -> None:
-        super().__init__(Float64MultiArray(data=[0.0] * size), size,
-                         lambda message: list(message.data), stamped=False)
+        super().__init__(Float64MultiArray(data=[0.0] * size), _last(size),
+                         lambda message: list(message.data), stamp_of=None)
 
     def write(self, values: np.ndarray) -> bytes:
         return self._write(values)
@@ -244,8 +272,47 @@ class StampedWriter(_ValuesTemplate):
 
     def __init__(self, message_type: type, frame_id: str) -> None:
         count, values = STAMPED_VALUES[message_type]
-        super().__init__(message_type(header=Header(frame_id=frame_id)), count, values,
-                         stamped=True)
+        super().__init__(message_type(header=Header(frame_id=frame_id)), _last(count), values,
+                         stamp_of=_header_stamp)
 
     def write(self, stamp_ns: int, values: np.ndarray) -> bytes:
         return self._write(values, stamp_ns)
+
+
+def _joint_state_spans(raw: bytes) -> list[tuple[int, int]]:
+    """The position, velocity and effort sequences of a serialized JointState."""
+    _, offset = _joint_names(raw)
+    spans = []
+    for _ in range(3):
+        values, count = _float64_sequence(raw, offset)
+        spans.append((values, count))
+        offset = values + 8 * count
+    return spans
+
+
+class JointStateWriter(_ValuesTemplate):
+    """Serialized `sensor_msgs/JointState`s of `joint_names` (frame id empty), with a
+    position, velocity and effort for each joint."""
+
+    def __init__(self, joint_names: tuple[str, ...] | list[str]) -> None:
+        zeros = [0.0] * len(joint_names)
+        super().__init__(
+            JointState(name=list(joint_names), position=zeros, velocity=zeros, effort=zeros),
+            _joint_state_spans,
+            lambda message: [*message.position, *message.velocity, *message.effort],
+            stamp_of=_header_stamp)
+
+    def write(self, stamp_ns: int, position: np.ndarray, velocity: np.ndarray,
+              effort: np.ndarray) -> bytes:
+        return self._write(np.concatenate([position, velocity, effort]), stamp_ns)
+
+
+class ClockWriter(_ValuesTemplate):
+    """Serialized `rosgraph_msgs/Clock`s."""
+
+    def __init__(self) -> None:
+        super().__init__(Clock(), lambda raw: [], lambda message: [],
+                         stamp_of=lambda message: message.clock)
+
+    def write(self, stamp_ns: int) -> bytes:
+        return self._write((), stamp_ns)
