@@ -1,6 +1,7 @@
 """Every node executable exists where `ros2 run` looks, joins the graph and stops on SIGINT."""
 
 import os
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -9,7 +10,7 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_packages_with_prefixes
 from conftest import wait_until
 
-from belt_common.process_graph import NodeProcess
+from belt_common.process_graph import Graph, NodeProcess, NodeSpec
 
 # package -> {executable: ROS node name}
 NODE_EXECUTABLES = {
@@ -62,6 +63,28 @@ def test_node_runs_as_its_own_process_and_exits_cleanly_on_sigint(ros_node, pack
         elapsed = time.monotonic() - began
     assert code == 0, (tmp_path / 'node.log').read_text()
     assert elapsed < 5.0
+
+
+def test_a_graph_stops_its_nodes_together_and_kills_one_that_hangs(ros_node, tmp_path):
+    graph = Graph([NodeSpec('sim_bridge', 'sim'), NodeSpec('demo_recorder', 'recorder'),
+                   NodeSpec('hybrid_controller', 'operator')], tmp_path)
+    for name in ('sim', 'recorder', 'operator'):
+        graph.start(name)
+    processes = dict(graph.processes)
+    try:
+        assert wait_until(lambda: {'sim', 'recorder', 'operator'} <= set(
+            ros_node.get_node_names()), 30.0, ros_node), ros_node.get_node_names()
+        # A node that hangs (stopped: it cannot act on its SIGINT) is killed at the timeout;
+        # the others exit on theirs, cleanly.
+        os.kill(processes['recorder'].process.pid, signal.SIGSTOP)
+        codes = graph.stop_all(timeout=3.0)
+    finally:
+        for process in processes.values():
+            if process.running():
+                process.process.kill()
+    assert codes == {'operator': 0, 'recorder': -signal.SIGKILL, 'sim': 0}, codes
+    assert list(codes) == ['operator', 'recorder', 'sim']  # reverse start order
+    assert graph.processes == {} and not any(p.running() for p in processes.values())
 
 
 def test_a_node_with_a_bad_parameter_exits_with_a_clear_error(tmp_path):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -81,15 +82,24 @@ class NodeProcess:
 
     def stop(self, timeout: float = 5.0) -> int:
         """SIGINT, then SIGKILL after `timeout`; returns the exit code (negative: signal)."""
+        self.interrupt()
+        return self.finish(timeout)
+
+    def interrupt(self) -> None:
+        """SIGINT, if it is running: it shuts down as on Ctrl-C."""
+        if self.process is not None and self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+
+    def finish(self, timeout: float) -> int:
+        """Wait at most `timeout` s for it to end, then SIGKILL; the exit code (negative:
+        signal)."""
         if self.process is None:
             return 0
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-            try:
-                self.process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
+        try:
+            self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
         return self.process.returncode
 
 
@@ -132,9 +142,14 @@ class Graph:
     def pids(self) -> dict[str, int]:
         return {name: process.process.pid for name, process in self.processes.items()}
 
-    def stop_all(self) -> dict[str, int]:
-        """SIGINT to every node, in reverse start order; their exit codes."""
-        codes = {}
-        for name in reversed(list(self.processes)):
-            codes[name] = self.stop(name)
-        return codes
+    def stop_all(self, timeout: float = 5.0) -> dict[str, int]:
+        """SIGINT to every node at once, in reverse start order, and SIGKILL to those still
+        running `timeout` s later; their exit codes. (They shut down side by side: one
+        after another, a cell's five took 1.5-2 s.)"""
+        stopping = list(reversed(self.processes.items()))
+        self.processes = {}
+        for _, process in stopping:
+            process.interrupt()
+        deadline = time.monotonic() + timeout
+        return {name: process.finish(max(deadline - time.monotonic(), 0.0))
+                for name, process in stopping}
