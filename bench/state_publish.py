@@ -30,7 +30,9 @@ from sensor_msgs.msg import JointState
 
 from belt_common.messages import matrix_to_pose, matrix_to_pose_values, time_message
 from belt_common.qos import STATE_PUBLISHER_QOS
-from belt_common.serialized import ClockWriter, JointStateWriter, StampedWriter
+from belt_common.serialized import StampedWriter
+from belt_description.robot import load_robot_config
+from sim_bridge.state_writer import StepStateWriter
 
 TOPICS = {'tool_pose': ('/bench/tool_pose', PoseStamped), 'clock': ('/bench/clock', Clock),
           'wrench': ('/bench/wrench', WrenchStamped), 'handle': ('/bench/handle', WrenchStamped),
@@ -50,8 +52,7 @@ for topic, (module, name) in {
                              raw=True)
 rclpy.spin(node)
 '''
-JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
-          'wrist_2_joint', 'wrist_3_joint')
+JOINTS = load_robot_config().joint_names
 STEP_NS = 2_000_000
 PAUSE_EVERY = 50  # states between 1 ms pauses: the subscriber keeps up, as in the cell
 
@@ -77,7 +78,8 @@ def tool_pose_ways(publishers: dict):
 
 
 def sim_state_ways(publishers: dict):
-    """The simulator's state of a step: from messages (as sim.py filled them) and bytes."""
+    """The simulator's state of a step: from messages (as sim.py filled them) and bytes
+    (sim_bridge.state_writer, as it writes them now)."""
     rng = np.random.default_rng(0)
     position, velocity, effort = rng.normal(size=(3, len(JOINTS)))
     measured, handle_force = rng.normal(size=6), rng.normal(size=3)
@@ -85,9 +87,7 @@ def sim_state_ways(publishers: dict):
     messages = {'clock': Clock(), 'wrench': WrenchStamped(), 'handle': WrenchStamped(),
                 'belt': Vector3Stamped(), 'joints': JointState(name=list(JOINTS))}
     messages['wrench'].header.frame_id, messages['handle'].header.frame_id = 'tool0', 'base'
-    writers = {'clock': ClockWriter(), 'wrench': StampedWriter(WrenchStamped, 'tool0'),
-               'handle': StampedWriter(WrenchStamped, 'base'),
-               'belt': StampedWriter(Vector3Stamped, ''), 'joints': JointStateWriter(JOINTS)}
+    writer = StepStateWriter(JOINTS, 'tool0', 'base')
     order = ('clock', 'wrench', 'handle', 'belt', 'joints')
 
     def from_message(stamp_ns: int) -> None:
@@ -113,12 +113,8 @@ def sim_state_ways(publishers: dict):
             publishers[name].publish(messages[name])
 
     def from_bytes(stamp_ns: int) -> None:
-        state = {'clock': writers['clock'].write(stamp_ns),
-                 'wrench': writers['wrench'].write(stamp_ns, measured),
-                 'handle': writers['handle'].write(stamp_ns,
-                                                   np.concatenate([handle_force, np.zeros(3)])),
-                 'belt': writers['belt'].write(stamp_ns, belt),
-                 'joints': writers['joints'].write(stamp_ns, position, velocity, effort)}
+        state = writer.write(stamp_ns, stamp_ns, position, velocity, effort, measured,
+                             handle_force, belt)
         for name in order:
             publishers[name].publish(state[name])
     return from_message, from_bytes

@@ -74,15 +74,20 @@ def test_a_graph_stops_its_nodes_together_and_kills_one_that_hangs(ros_node, tmp
     try:
         assert wait_until(lambda: {'sim', 'recorder', 'operator'} <= set(
             ros_node.get_node_names()), 30.0, ros_node), ros_node.get_node_names()
-        # A node that hangs (stopped: it cannot act on its SIGINT) is killed at the timeout;
-        # the others exit on theirs, cleanly.
-        os.kill(processes['recorder'].process.pid, signal.SIGSTOP)
+        # Nodes that hang (stopped: they cannot act on their SIGINT) are killed at the one
+        # timeout they share: two waited for one after another would take twice as long.
+        # The other exits on its SIGINT, cleanly.
+        for name in ('recorder', 'operator'):
+            os.kill(processes[name].process.pid, signal.SIGSTOP)
+        began = time.monotonic()
         codes = graph.stop_all(timeout=3.0)
+        elapsed = time.monotonic() - began
     finally:
         for process in processes.values():
             if process.running():
                 process.process.kill()
-    assert codes == {'operator': 0, 'recorder': -signal.SIGKILL, 'sim': 0}, codes
+    assert codes == {'operator': -signal.SIGKILL, 'recorder': -signal.SIGKILL, 'sim': 0}, codes
+    assert 3.0 <= elapsed < 5.5, elapsed
     assert list(codes) == ['operator', 'recorder', 'sim']  # reverse start order
     assert graph.processes == {} and not any(p.running() for p in processes.values())
 

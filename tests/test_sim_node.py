@@ -386,11 +386,11 @@ def test_a_push_stamped_before_a_reset_is_not_applied_after_it(client, tmp_path)
         lambda m: handle.__setitem__(stamp_ns(m), m.wrench.force.x), RELIABLE_ALL)
     process = start_sim(tmp_path, 'stale_push', time_mode='fast', seed=3, with_belt=False,
                         lockstep_timeout=2.0, human_delay=0.03)
-    delay_ns, steps = 30_000_000, 50
+    delay_ns, steps = 30_000_000, 80
 
-    def episode(push_stamps) -> np.ndarray:
-        """Reset; 10 N pushes stamped `push_stamps` (ns after the reset's state) sent before
-        the first command; the handle's readings of the steps once the first is due."""
+    def episode(push_stamps) -> dict[int, float]:
+        """Reset; 10 N pushes stamped `push_stamps` (ns after the reset's state) sent, in
+        order, before the first command; the handle's readings by ns after the reset."""
         reset = json.loads(client.call(Trigger, '/sim/reset', Trigger.Request()).message)
         reset_ns = round(reset['sim_time_s'] * 1e9)
         for offset in push_stamps:
@@ -404,21 +404,27 @@ def test_a_push_stamped_before_a_reset_is_not_applied_after_it(client, tmp_path)
         client.arm(np.array([HOME] * steps), reset_ns)
         assert wait_until(lambda: len(client.answered) == steps, 30.0, client, 0.001)
         client.spin_for(0.2)
-        due_ns = reset_ns + push_stamps[0] + delay_ns
-        return np.array([handle[t] for t in client.answered_ns if t > due_ns])
+        return {t - reset_ns: handle[t] for t in client.answered_ns}
+
+    def mean(readings: dict[int, float], after_ns: int, until_ns: int) -> float:
+        window = [x for t, x in readings.items() if after_ns < t <= until_ns]
+        assert len(window) >= 10
+        return float(np.mean(window))
 
     try:
         assert wait_until(lambda: client.joint_states, 20.0, client)
         assert wait_until(lambda: client.human.get_subscription_count() >= 1, 20.0, client)
         client.connect_to_sim()
-        # One step before the reset's state: the episode before's, dropped.
-        stale = episode([-STEP_NS])
-        # At the reset's state and after (every 10 ms, so the lockstep never waits for one):
-        # applied from its due step on.
+        # One step before the reset's state: the episode before's, dropped; the push after
+        # it (delivered in order: so the first had come) applies from its due time on.
+        stale = episode([-STEP_NS, 60_000_000])
+        # At the reset's state and after: applied from the first one's due step on.
         own = episode(list(range(0, 60_000_000, 10_000_000)))
-        assert len(stale) > 20 and len(own) > 20
-        assert abs(np.mean(stale)) < 0.5, np.mean(stale)  # the handle's noise: 0.5 N a sample
-        assert np.mean(own) == pytest.approx(10.0, abs=0.5)
+        noise = 0.5  # N: the handle's sensor noise is 0.5 N a sample
+        assert abs(mean(stale, delay_ns - STEP_NS, 90_000_000)) < noise
+        assert mean(stale, 90_000_000, 160_000_000) == pytest.approx(10.0, abs=noise)
+        assert abs(mean(own, 0, delay_ns - STEP_NS)) < noise
+        assert mean(own, delay_ns, 90_000_000) == pytest.approx(10.0, abs=noise)
     finally:
         assert process.stop() == 0, (tmp_path / 'stale_push.log').read_text()
 

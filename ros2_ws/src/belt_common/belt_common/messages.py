@@ -13,19 +13,31 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from belt_common.joint_path import JointPath
 
+# Rotations through Pinocchio's quaternions: a tenth of scipy's Rotation's cost (the tool
+# pose's runs at 500 Hz), and scipy's took a third of a second to import in every node, so
+# of each cell's start.
 
-def pose_to_matrix(pose: Pose) -> np.ndarray:
-    """The 4x4 transform of a pose, its quaternion normalized; ValueError for a quaternion
+def quaternion_to_rotation(quaternion_xyzw) -> np.ndarray:
+    """The rotation matrix of a quaternion (x, y, z, w), normalized first; ValueError for one
     that has no direction (zero, or not finite)."""
-    q = pose.orientation
-    x, y, z, w = quaternion = np.array([q.x, q.y, q.z, q.w])
+    x, y, z, w = quaternion = np.asarray(quaternion_xyzw, dtype=float)
     norm = float(np.linalg.norm(quaternion))
     if not np.isfinite(norm) or norm == 0.0:
-        raise ValueError(f'orientation quaternion {quaternion.tolist()} cannot be normalized')
+        raise ValueError(f'quaternion {quaternion.tolist()} cannot be normalized')
+    return pin.Quaternion(w / norm, x / norm, y / norm, z / norm).toRotationMatrix()
+
+
+def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
+    """The unit quaternion (x, y, z, w) of a rotation matrix."""
+    return pin.Quaternion(np.asarray(rotation, dtype=float)).coeffs().copy()
+
+
+def pose_to_matrix(pose: Pose) -> np.ndarray:
+    """The 4x4 transform of a pose (its quaternion normalized; ValueError for one that
+    cannot be)."""
+    q = pose.orientation
     transform = np.eye(4)
-    # Pinocchio's conversion, as below: scipy's Rotation took a third of a second to import
-    # in every node, and so of each cell's start.
-    transform[:3, :3] = pin.Quaternion(w / norm, x / norm, y / norm, z / norm).toRotationMatrix()
+    transform[:3, :3] = quaternion_to_rotation([q.x, q.y, q.z, q.w])
     transform[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
     return transform
 
@@ -34,8 +46,7 @@ def matrix_to_pose_values(transform: np.ndarray) -> np.ndarray:
     """A 4x4 transform as a Pose's seven numbers: position x y z, orientation x y z w."""
     values = np.empty(7)
     values[:3] = transform[:3, 3]
-    # Pinocchio's conversion: a tenth of scipy's cost, and this runs at 500 Hz.
-    values[3:] = pin.Quaternion(np.asarray(transform[:3, :3], dtype=float)).coeffs()
+    values[3:] = rotation_to_quaternion(transform[:3, :3])
     return values
 
 

@@ -147,9 +147,16 @@ class Graph:
         running `timeout` s later; their exit codes. (They shut down side by side: one
         after another, a cell's five took 1.5-2 s.)"""
         stopping = list(reversed(self.processes.items()))
-        self.processes = {}
         for _, process in stopping:
             process.interrupt()
         deadline = time.monotonic() + timeout
-        return {name: process.finish(max(deadline - time.monotonic(), 0.0))
-                for name, process in stopping}
+        codes = {}
+        try:
+            for name, process in stopping:
+                codes[name] = process.finish(max(deadline - time.monotonic(), 0.0))
+                del self.processes[name]
+        finally:
+            # Interrupted while waiting (a second Ctrl-C): no node is left running unseen.
+            for process in self.processes.values():
+                process.finish(0.0)
+        return codes

@@ -96,10 +96,11 @@ def _joint_names(raw: bytes) -> tuple[list[str], int]:
     return names, offset
 
 
-def _float64_sequence(raw: bytes, offset: int) -> tuple[int, int]:
-    """(offset of the values, their count) of the float64 sequence at `offset`."""
+def _float64_sequence(raw: bytes, offset: int) -> tuple[int, int, int]:
+    """(offset after its count, offset of the values, their count) of the float64 sequence
+    at `offset`."""
     offset = _align(offset, 4)
-    return _align(offset + 4, 8), _uint32(raw, offset)
+    return offset + 4, _align(offset + 4, 8), _uint32(raw, offset)
 
 
 class JointStateReader:
@@ -152,10 +153,11 @@ class JointStateReader:
     def _learn_layout(self, raw: bytes) -> tuple[bytes, int, int, np.ndarray]:
         names, offset = _joint_names(raw)
         order = self._order(names)
-        positions, count = _float64_sequence(raw, offset)
+        counted, positions, count = _float64_sequence(raw, offset)
         if count != len(names):
             raise DecodeError(f'joint state has {count} positions for {len(names)} names')
-        return raw[HEADER + 8:positions], positions, count, order
+        # (Up to the count: the padding after it is the writer's, not part of the layout.)
+        return raw[HEADER + 8:counted], positions, count, order
 
     def _order(self, names: list[str]) -> np.ndarray:
         missing = [name for name in self.joint_names if name not in names]
@@ -284,7 +286,7 @@ def _joint_state_spans(raw: bytes) -> list[tuple[int, int]]:
     _, offset = _joint_names(raw)
     spans = []
     for _ in range(3):
-        values, count = _float64_sequence(raw, offset)
+        _, values, count = _float64_sequence(raw, offset)
         spans.append((values, count))
         offset = values + 8 * count
     return spans

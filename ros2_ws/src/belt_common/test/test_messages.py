@@ -1,9 +1,21 @@
 """Path messages keep their poses' times exactly, whatever clock stamped them; times in
-float seconds compare with stamps in ns."""
+float seconds compare with stamps in ns; rotations to and from quaternions as scipy has
+them."""
 
 import numpy as np
+import pytest
+from geometry_msgs.msg import Pose
+from scipy.spatial.transform import Rotation
 
-from belt_common.messages import path_message, pose_times, seconds_to_nanoseconds
+from belt_common.messages import (
+    matrix_to_pose,
+    path_message,
+    pose_times,
+    pose_to_matrix,
+    quaternion_to_rotation,
+    rotation_to_quaternion,
+    seconds_to_nanoseconds,
+)
 
 WALL_CLOCK_NS = 1_797_726_143_035_581_088  # a wall-clock stamp of 2026 (1.8e9 s)
 
@@ -32,3 +44,29 @@ def test_a_hold_time_summed_in_float_seconds_is_reached_at_its_step_in_ns():
     assert seconds_to_nanoseconds(hold_s) == step_ns
     assert step_ns * 1e-9 < hold_s           # the old comparison: waits for ever
     assert step_ns >= seconds_to_nanoseconds(hold_s)
+
+
+def test_quaternions_convert_as_scipy_converts_them_any_norm_and_back():
+    rng = np.random.default_rng(5)
+    for quaternion in rng.normal(size=(200, 4)) * rng.uniform(0.01, 100.0, size=(200, 1)):
+        rotation = quaternion_to_rotation(quaternion)
+        np.testing.assert_allclose(rotation, Rotation.from_quat(quaternion).as_matrix(),
+                                   atol=1e-14)
+        back = rotation_to_quaternion(rotation)
+        assert np.linalg.norm(back) == pytest.approx(1.0, abs=1e-14)
+        np.testing.assert_allclose(quaternion_to_rotation(back), rotation, atol=1e-14)
+    transform = np.eye(4)
+    transform[:3, :3] = Rotation.from_euler('xyz', [0.3, -1.2, 2.9]).as_matrix()
+    transform[:3, 3] = [0.61, -0.24, 0.375]
+    np.testing.assert_allclose(pose_to_matrix(matrix_to_pose(transform)), transform,
+                               atol=1e-15)
+
+
+@pytest.mark.parametrize('quaternion', [(0.0, 0.0, 0.0, 0.0), (np.nan, 0.0, 0.0, 1.0),
+                                        (np.inf, 0.0, 0.0, 1.0)])
+def test_a_pose_whose_quaternion_has_no_direction_is_refused(quaternion):
+    pose = Pose()
+    (pose.orientation.x, pose.orientation.y, pose.orientation.z,
+     pose.orientation.w) = (float(v) for v in quaternion)
+    with pytest.raises(ValueError, match='cannot be normalized'):
+        pose_to_matrix(pose)

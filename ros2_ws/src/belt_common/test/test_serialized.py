@@ -201,7 +201,7 @@ def test_stamped_writers_deserialize_to_the_stamps_frames_and_values_written():
         StampedWriter(PoseStamped, 'base').write(2 ** 31 * 1_000_000_000, np.zeros(7))
 
 
-def test_joint_states_and_clocks_are_written_byte_for_byte_as_rclpy_serializes_them():
+def test_joint_states_and_clocks_deserialize_to_what_was_written():
     rng = np.random.default_rng(4)
     writer, clocks = JointStateWriter(JOINTS), ClockWriter()
     for stamp_ns in (0, 2_000_000, 12_036_000_000, 7_999_999_999):
@@ -209,15 +209,20 @@ def test_joint_states_and_clocks_are_written_byte_for_byte_as_rclpy_serializes_t
         expected = JointState(name=list(JOINTS), position=list(position),
                               velocity=list(velocity), effort=list(effort))
         expected.header.stamp.sec, expected.header.stamp.nanosec = divmod(stamp_ns, 10 ** 9)
-        assert writer.write(stamp_ns, position, velocity, effort) == \
-            serialize_message(expected)
+        raw = writer.write(stamp_ns, position, velocity, effort)
+        # The same message, in as many bytes as rclpy's (CDR leaves the padding's content
+        # to the writer: compared through rclpy, not byte for byte).
+        assert deserialize_message(raw, JointState) == expected
+        assert len(raw) == len(serialize_message(expected))
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns, 10 ** 9)
-        assert clocks.write(stamp_ns) == serialize_message(clock)
+        assert deserialize_message(clocks.write(stamp_ns), Clock) == clock
+        assert len(clocks.write(stamp_ns)) == len(serialize_message(clock))
     # What the loop's reader makes of it: the stamp, the positions, at rest or not.
     reader = JointStateReader(JOINTS)
     stamp, q = reader.read(writer.write(4_000_000, np.arange(6.0), np.zeros(6), np.ones(6)))
     assert stamp == 4_000_000 and np.array_equal(q, np.arange(6.0))
     assert reader.at_rest(writer.write(4_000_000, np.arange(6.0), np.zeros(6), np.ones(6)))
+    assert not reader.at_rest(writer.write(4_000_000, np.arange(6.0), np.ones(6), np.ones(6)))
     with pytest.raises(ValueError, match='18 values'):
         writer.write(0, np.zeros(6), np.zeros(6), np.zeros(5))

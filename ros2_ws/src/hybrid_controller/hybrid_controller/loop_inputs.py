@@ -4,8 +4,8 @@
 500 Hz. Delivered by the node's executor thread they would cost 0.2 ms of GIL each (rclpy's
 wait-set bookkeeping), which the loop thread waited for. So they are subscriptions of a
 second node, `hybrid_controller_loop`, that no executor spins: each cycle the loop takes
-the newest message of each itself, as CDR bytes (`serialized.py`: rclpy's message objects
-were a third of the cycle), and reads it here. (The pattern of rclpy's own
+the newest message of each itself, as CDR bytes (`belt_common.serialized`: rclpy's
+message objects were a third of the cycle), and reads it here. (The pattern of rclpy's own
 wait_for_message: a wait set and take_message.) The values and times held here belong to
 the loop thread alone; times are on the loop's clock (s).
 """

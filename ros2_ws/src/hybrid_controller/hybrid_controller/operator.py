@@ -20,8 +20,8 @@ Those three inputs are taken by a thread of the node's own (`belt_common.inbox`)
 also acts and pushes on sim time; the executor keeps the truth, the reference, the
 parameters and the wall clock's timer. Half of the operator's CPU had gone to the executor
 waking for each of the 1500 samples a second of sim time. The thread takes them as CDR bytes,
-and the push and intended correction go out so (`serialized.py`): rclpy's message objects
-cost a third of what was left.
+and the push and intended correction go out so (`belt_common.serialized`): rclpy's
+message objects cost a third of what was left.
 
 On the wall clock it acts `rate_hz` times a second on the newest of what it sees. On sim
 time (`use_sim_time`, the simulator's fast lockstep) it acts at every tick of

@@ -40,9 +40,9 @@ class PushQueue:
 
     def add(self, stamp_ns: int, due_ns: int, force: np.ndarray, torque: np.ndarray) -> bool:
         """A push stamped `stamp_ns`, due from `due_ns` (base frame); False, dropped, if
-        stamped before the last reset's state or due by it."""
+        stamped before the last reset's state."""
         with self._lock:
-            if stamp_ns < self._reset_ns or due_ns <= self._reset_ns:
+            if stamp_ns < self._reset_ns:
                 return False
             self._pushes.append((due_ns, force, torque))
             self._flowing = self.lockstep

@@ -59,11 +59,11 @@ from belt_common.messages import (
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
-from belt_common.serialized import ClockWriter, JointStateWriter, StampedWriter
 from sim_bridge.markers import belt_markers
 from sim_bridge.pushes import PushQueue
 from sim_bridge.recorder_hold import RecorderHold
 from sim_bridge.sim_config import NODE, PACKAGE, SETTINGS, build_config
+from sim_bridge.state_writer import StepStateWriter
 from sim_bridge.truth import nominal_truth, sample_truth
 from sim_bridge.world import SimWorld
 
@@ -151,13 +151,9 @@ class SimNode(AnsweringNode):
         self._controller_present = False
         self._rate_window = (time.monotonic(), 0)
         self._real_time_factor = 0.0
-        # Each step's state goes out as CDR bytes (belt_common.serialized): from rclpy's
-        # message objects its five publications took a quarter of the physics thread.
-        self._writers = {'clock': ClockWriter(), 'joints': JointStateWriter(self.joint_names),
-                         'wrench': StampedWriter(WrenchStamped, world.robot_config.tool_frame),
-                         'handle': StampedWriter(WrenchStamped, world.robot_config.base_frame),
-                         'belt': StampedWriter(Vector3Stamped, '')}  # not a vector in space
-        self._state: dict[str, bytes] = {}  # the state published last, by topic
+        self._state_writer = StepStateWriter(self.joint_names, world.robot_config.tool_frame,
+                                             world.robot_config.base_frame)
+        self._state: dict[str, bytes] = {}  # the state published last, as CDR bytes by topic
         # hold_until_reset, fast mode: the start state waits for a controller's first
         # command, as a reset's does (_run), and the sim holds from then until the first reset.
         self._hold_for_command = self.time_mode == 'fast' and config.hold_until_reset
@@ -248,7 +244,7 @@ class SimNode(AnsweringNode):
             self._controller_present = self.count_publishers(COMMAND_TOPIC) > 0
             # The reset state gets a time of its own: one step on from the last state.
             self._total_steps += 1
-            reset_time = self._total_steps * self.world.timestep
+            reset_time = self._total_steps * self._step_ns * 1e-9  # as its stamp says it
             with self._input_lock:
                 self._pending_command = None
                 self._stale_answers = 0 if self._answered else 1
@@ -309,7 +305,7 @@ class SimNode(AnsweringNode):
                 self._lockstep()
                 self._wait_for_push()
                 # Before the next step: a recorder too far behind is waited for.
-                next_step_ns = seconds_to_nanoseconds((self._total_steps + 1) * period)
+                next_step_ns = (self._total_steps + 1) * self._step_ns
                 self._recorder_hold.wait(next_step_ns, self._stop)
             else:
                 next_tick += period
@@ -362,7 +358,7 @@ class SimNode(AnsweringNode):
 
     def _publish_state(self) -> bool:
         """Step the world (unless holding at a reset) and publish its state; True if stepped."""
-        world, writers = self.world, self._writers
+        world = self.world
         with self._world_lock:
             self._published_resets = self._stats['resets']  # the state's reset
             step = not self._hold_for_command
@@ -388,15 +384,9 @@ class SimNode(AnsweringNode):
             markers = (belt_markers(belt, world.robot_config.base_frame)
                        if belt is not None and self._markers_due() else None)
         stamp_ns = sim_ns if self.time_mode == 'fast' else self.get_clock().now().nanoseconds
-        state = {'clock': writers['clock'].write(sim_ns),
-                 'wrench': writers['wrench'].write(stamp_ns, measured),
-                 'handle': writers['handle'].write(stamp_ns,
-                                                   np.concatenate([handle_force, np.zeros(3)])),
-                 'joints': writers['joints'].write(stamp_ns, reading.position,
-                                                   reading.velocity, reading.effort)}
-        if belt_values is not None:
-            state['belt'] = writers['belt'].write(stamp_ns, belt_values)
-        self._state = state
+        self._state = self._state_writer.write(sim_ns, stamp_ns, reading.position,
+                                               reading.velocity, reading.effort, measured,
+                                               handle_force, belt_values)
         if markers is not None:
             self.marker_publisher.publish(markers)
         self._send_state()

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
-from scipy.spatial.transform import Rotation
 
+from belt_common.messages import quaternion_to_rotation, rotation_to_quaternion
 from belt_description.robot import RobotConfig, load_robot_config
 from belt_description.task_board import TaskBoard, load_task_board
 from sim_bridge.belt import (
@@ -65,7 +65,7 @@ class SensorNoise:
 
 def _quaternion_xyzw(rotation: np.ndarray) -> list[float]:
     """PyBullet's quaternion order (x, y, z, w) from a rotation matrix."""
-    return list(Rotation.from_matrix(rotation).as_quat())
+    return rotation_to_quaternion(rotation).tolist()
 
 
 class SimWorld:
@@ -325,7 +325,7 @@ class SimWorld:
     def link_pose(self, link: int) -> np.ndarray:
         state = self.client.getLinkState(self.robot_id, link, computeForwardKinematics=True)
         pose = np.eye(4)
-        pose[:3, :3] = Rotation.from_quat(state[5]).as_matrix()
+        pose[:3, :3] = quaternion_to_rotation(state[5])
         pose[:3, 3] = state[4]
         return pose
 

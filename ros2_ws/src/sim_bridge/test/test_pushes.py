@@ -24,7 +24,7 @@ def force(x: float) -> np.ndarray:
 def test_the_push_due_is_the_newest_one_due_until_it_is_too_old():
     queue = PushQueue(lockstep=True)
     queue.reset(100 * MS)
-    assert not add(queue, 100 * MS, 9.0)  # due at the reset: dropped
+    assert not add(queue, 129 * MS, 9.0)  # stamped before the reset: dropped
     for due, x in ((130 * MS, 1.0), (140 * MS, 2.0), (150 * MS, 3.0)):
         assert add(queue, due, x)
     assert queue.due(128 * MS, 100 * MS) is None            # none due yet
@@ -85,3 +85,6 @@ def test_a_push_stamped_before_the_reset_is_dropped_even_when_due_after_it():
     assert queue.wait_until_due(140 * MS, 0.0, stop)  # nor does it make pushes flow
     assert queue.add(100 * MS, 130 * MS, force(2.0), np.zeros(3))  # the reset state's own
     assert queue.due(130 * MS, 100 * MS)[0][0] == 2.0
+    queue.reset(200 * MS)  # without a delay (human_delay 0): due at the reset state itself
+    assert queue.add(200 * MS, 200 * MS, force(3.0), np.zeros(3))
+    assert queue.due(202 * MS, 100 * MS)[0][0] == 3.0
