@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING
 from bench_output import write_figures
 
 from belt_experiment.cell import EpisodeSpec
-from belt_experiment.cells import LocalCells
+from belt_experiment.cell_pool import LocalCells
 
 if TYPE_CHECKING:
     from belt_experiment.experiment import Experiment

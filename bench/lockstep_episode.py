@@ -33,7 +33,8 @@ STEP_NS = 2_000_000  # the sim's 500 Hz step
 # The experiment's recorded topics (sim_bridge/config/experiment.yaml).
 EXPERIMENT_TOPICS = ['/joint_states', '/force_torque_sensor_broadcaster/wrench',
                      '/hybrid_controller/tool_pose', '/hybrid_controller/correction',
-                     '/experiment/reference', '/human/wrench', '/operator/intended_correction',
+                     '/experiment/reference', '/human/wrench',
+                     '/simulated_operator/intended_correction',
                      '/sim/belt_state', '/clock']
 # Published by the sim once per step, stamped with the step's sim time.
 SIM_STEP_TOPICS = ('/clock', '/joint_states', '/force_torque_sensor_broadcaster/wrench',

@@ -44,8 +44,9 @@ def summary(run) -> dict:
 
 
 def run_truth(world: SimWorld, kinematics: Kinematics, truth, plan_board=None,
-              variant: MotionVariant = MotionVariant()) -> dict:
+              variant: MotionVariant | None = None) -> dict:
     world.reset(truth)
+    variant = variant or MotionVariant()
     return summary(run_motion(world, kinematics, plan_board or world.nominal_board, variant))
 
 

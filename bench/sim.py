@@ -25,7 +25,7 @@ import numpy as np
 from bench_output import write_figures
 
 from belt_common.kinematics import Kinematics
-from sim_bridge.pull_test import PullSchedule, run
+from sim_bridge.pull_experiment import PullSchedule, run
 from sim_bridge.robustness import KINDS, perturbed_run
 from sim_bridge.seating import run_motion
 from sim_bridge.truth import nominal_truth, sample_truth

@@ -13,7 +13,7 @@ import pytest
 from mcap.reader import make_reader
 
 from belt_experiment.cell import EpisodeSpec
-from belt_experiment.cells import LocalCells, RayCells
+from belt_experiment.cell_pool import LocalCells, RayCells
 from belt_experiment.client import GraphError
 from belt_experiment.config import load_experiment_config
 from belt_experiment.experiment import Cells, Experiment
@@ -133,6 +133,6 @@ def test_a_cell_that_does_not_come_up_leaves_no_node_running(planned, tmp_path):
         cell.start()
     logs = tmp_path / 'logs' / 'cell_0'
     assert {path.stem for path in logs.glob('*.log')} == {
-        'sim', 'hybrid_controller', 'operator', 'recorder'}
+        'sim', 'hybrid_controller', 'simulated_operator', 'recorder'}
     assert processes_writing_into(logs) == []
     assert cell.client is None and cell.graph.processes == {}

@@ -13,7 +13,8 @@ from belt_common.process_graph import NodeProcess
 NODES = [
     ('hybrid_controller', 'hybrid_controller', 'hybrid_controller', '/diagnostics',
      '/clockless/reference'),
-    ('hybrid_controller', 'operator', 'operator', '/operator/intended_correction',
+    ('hybrid_controller', 'simulated_operator', 'simulated_operator',
+     '/simulated_operator/intended_correction',
      '/sim/truth'),
     ('demo_recorder', 'recorder', 'recorder', '/recorder/progress', None),
 ]

@@ -247,13 +247,13 @@ OPERATOR_INPUTS = ('/hybrid_controller/tool_pose', '/hybrid_controller/correctio
 
 def operator_inputs(node) -> int:
     """How many of OPERATOR_INPUTS the operator node subscribes to."""
-    return sum(any(info.node_name == 'operator'
+    return sum(any(info.node_name == 'simulated_operator'
                    for info in node.get_subscriptions_info_by_topic(topic))
                for topic in OPERATOR_INPUTS)
 
 
 @pytest.mark.graph({'seed': 5, 'target_offset_radius': 0.008}, {},
-                   [('hybrid_controller', 'operator', {'intention': 'offset'})])
+                   [('hybrid_controller', 'simulated_operator', {'intention': 'offset'})])
 def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
     robot, logs = graph
     corrections, intended = [], []
@@ -263,7 +263,7 @@ def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
                                       [m.vector.x, m.vector.y, m.vector.z])),
         STATE_SUBSCRIBER_QOS)
     ros_node.create_subscription(
-        Vector3Stamped, '/operator/intended_correction',
+        Vector3Stamped, '/simulated_operator/intended_correction',
         lambda m: intended.append((time_to_nanoseconds(m.header.stamp),
                                    [m.vector.x, m.vector.y, m.vector.z])),
         STATE_SUBSCRIBER_QOS)
@@ -271,7 +271,7 @@ def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
     # corrects as below.
     assert wait_until(lambda: operator_inputs(ros_node) == 3, 10.0, ros_node)
     for enabled, inputs in ((False, 0), (True, 3)):
-        results = set_parameters(ros_node, 'operator', {'enabled': enabled}, timeout=10.0)
+        results = set_parameters(ros_node, 'simulated_operator', {'enabled': enabled}, timeout=10.0)
         assert results[0].successful, results[0].reason
         assert wait_until(lambda: operator_inputs(ros_node) == inputs, 10.0, ros_node), \
             (enabled, operator_inputs(ros_node))
@@ -280,7 +280,7 @@ def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
     robot.spin(2.0)  # the operator has the truth
     robot.reference.publish(joint_path_to_message(plan.path, tuple(robot.names)))
     robot.spin(plan.path.duration + 3.0)
-    assert len(intended) > 100, (logs / 'operator.log').read_text()
+    assert len(intended) > 100, (logs / 'simulated_operator.log').read_text()
     stamps = np.array([t for t, _ in corrections])
     measured = np.array([v for _, v in corrections])
     wanted_at = np.array([t for t, _ in intended])

@@ -164,7 +164,7 @@ def test_quick_run_end_to_end_survives_a_killed_node_and_resumes(tmp_path):
                                        true_pulley.base_T_pulley(board.target)[:3, 3],
                                        atol=1e-12)
     # The policies' episodes were served for the instance's measured pulley.
-    for name, episode in summary['episodes'].items():
+    for name in summary['episodes']:
         record = json.loads((output_dir / 'episodes' / f'{name}.json').read_text())
         assert record['goal'] == ('measured' if record['policy'] else 'nominal'), name
     for row in summary['table']:

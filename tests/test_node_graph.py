@@ -16,11 +16,12 @@ from belt_common.process_graph import Graph, NodeProcess, NodeSpec
 NODE_EXECUTABLES = {
     'sim_bridge': {'sim': 'sim'},
     'belt_planner': {'planner': 'planner'},
-    'hybrid_controller': {'hybrid_controller': 'hybrid_controller', 'operator': 'operator'},
+    'hybrid_controller': {'hybrid_controller': 'hybrid_controller',
+                          'simulated_operator': 'simulated_operator'},
     'demo_recorder': {'recorder': 'recorder'},
     'bc_policy': {'policy_server': 'policy_server'},
 }
-TOOL_EXECUTABLES = {'sim_bridge': {'pull_test'}, 'belt_bringup': {'bringup'},
+TOOL_EXECUTABLES = {'sim_bridge': {'pull_experiment'}, 'belt_bringup': {'bringup'},
                     'belt_experiment': {'experiment'},
                     'belt_planner': {'generate_paths', 'identify'},
                     'hybrid_controller': {'teleop'},
@@ -67,17 +68,17 @@ def test_node_runs_as_its_own_process_and_exits_cleanly_on_sigint(ros_node, pack
 
 def test_a_graph_stops_its_nodes_together_and_kills_one_that_hangs(ros_node, tmp_path):
     graph = Graph([NodeSpec('sim_bridge', 'sim'), NodeSpec('demo_recorder', 'recorder'),
-                   NodeSpec('hybrid_controller', 'operator')], tmp_path)
-    for name in ('sim', 'recorder', 'operator'):
+                   NodeSpec('hybrid_controller', 'simulated_operator')], tmp_path)
+    for name in ('sim', 'recorder', 'simulated_operator'):
         graph.start(name)
     processes = dict(graph.processes)
     try:
-        assert wait_until(lambda: {'sim', 'recorder', 'operator'} <= set(
+        assert wait_until(lambda: {'sim', 'recorder', 'simulated_operator'} <= set(
             ros_node.get_node_names()), 30.0, ros_node), ros_node.get_node_names()
         # Nodes that hang (stopped: they cannot act on their SIGINT) are killed at the one
         # timeout they share: two waited for one after another would take twice as long.
         # The other exits on its SIGINT, cleanly.
-        for name in ('recorder', 'operator'):
+        for name in ('recorder', 'simulated_operator'):
             os.kill(processes[name].process.pid, signal.SIGSTOP)
         began = time.monotonic()
         codes = graph.stop_all(timeout=3.0)
@@ -86,9 +87,10 @@ def test_a_graph_stops_its_nodes_together_and_kills_one_that_hangs(ros_node, tmp
         for process in processes.values():
             if process.running():
                 process.process.kill()
-    assert codes == {'operator': -signal.SIGKILL, 'recorder': -signal.SIGKILL, 'sim': 0}, codes
+    assert codes == {'simulated_operator': -signal.SIGKILL, 'recorder': -signal.SIGKILL,
+                     'sim': 0}, codes
     assert 3.0 <= elapsed < 5.5, elapsed
-    assert list(codes) == ['operator', 'recorder', 'sim']  # reverse start order
+    assert list(codes) == ['simulated_operator', 'recorder', 'sim']  # reverse start order
     assert graph.processes == {} and not any(p.running() for p in processes.values())
 
 

@@ -25,7 +25,7 @@ COMMAND = re.compile(r'^(ros2_ws/install/(\w+)/lib/\2/(\w+))(.*?)(?:\s+#.*)?$')
 # Executables that are nodes, by the node name they take.
 NODES = {'sim': 'sim', 'hybrid_controller': 'hybrid_controller', 'planner': 'planner',
          'recorder': 'recorder', 'player': 'player', 'policy_server': 'policy_server',
-         'operator': 'operator'}
+         'simulated_operator': 'simulated_operator'}
 
 
 def readme_node_commands() -> list[tuple[str, str, list[str]]]:
@@ -175,7 +175,8 @@ def test_every_installed_parameter_file_is_what_its_node_declares():
     from hybrid_controller.teleop import SETTINGS as TELEOP
     from sim_bridge.sim_config import SETTINGS as SIM
     files = {('sim_bridge', 'sim'): SIM, ('hybrid_controller', 'hybrid_controller'): CONTROLLER,
-             ('hybrid_controller', 'operator'): OPERATOR, ('hybrid_controller', 'teleop'): TELEOP,
+             ('hybrid_controller', 'simulated_operator'): OPERATOR,
+             ('hybrid_controller', 'teleop'): TELEOP,
              ('belt_planner', 'planner'): PLANNER, ('demo_recorder', 'recorder'): RECORDER,
              ('demo_recorder', 'player'): PLAYER, ('bc_policy', 'policy_server'): POLICY_SERVER}
     for (package, node), settings in files.items():

@@ -24,7 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'hybrid_controller = hybrid_controller.hybrid_controller:main',
-            'operator = hybrid_controller.operator:main',
+            'simulated_operator = hybrid_controller.simulated_operator:main',
             'teleop = hybrid_controller.teleop:main',
         ],
     },

@@ -23,7 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = sim_bridge.sim:main',
-            'pull_test = sim_bridge.pull_test:main',
+            'pull_experiment = sim_bridge.pull_experiment:main',
         ],
     },
 )

@@ -102,7 +102,7 @@ class Normalisation:
 
     @staticmethod
     def fit(states: np.ndarray, outputs: np.ndarray, state_noise: np.ndarray,
-            end_progress: float) -> 'Normalisation':
+            end_progress: float) -> Normalisation:
         """Statistics of the training states and outputs; the noise added to states in
         training (per state entry) widens the state and displacement spreads accordingly."""
         state_std = np.sqrt(states.std(axis=0) ** 2 + state_noise ** 2)
@@ -178,7 +178,7 @@ class Policy:
         os.replace(partial, path)
 
     @classmethod
-    def load(cls, path: Path | str) -> 'Policy':
+    def load(cls, path: Path | str) -> Policy:
         path = Path(path)
         if not path.is_file():
             raise CheckpointError(f'{path}: policy checkpoint does not exist')

@@ -7,9 +7,10 @@ checkpoint can only hold a configuration the file format allows.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from bc_policy.virtual import FitSettings
 from belt_description.config import ConfigReader, load_yaml
@@ -99,7 +100,7 @@ class PolicyConfig:
         values['model']['hidden_layers'] = list(values['model']['hidden_layers'])
         return values
 
-    def replace(self, section: str, **changes) -> 'PolicyConfig':
+    def replace(self, section: str, **changes) -> PolicyConfig:
         return dataclasses.replace(self, **{section: dataclasses.replace(
             getattr(self, section), **changes)})
 

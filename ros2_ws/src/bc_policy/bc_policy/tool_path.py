@@ -66,7 +66,7 @@ class ToolPath:
         return cumulative_arc_length(self.base_p_tool)
 
     def at_parameter(self, parameter: np.ndarray, new_parameter: np.ndarray,
-                     new_times: np.ndarray) -> 'ToolPath':
+                     new_times: np.ndarray) -> ToolPath:
         """Positions interpolated linearly and orientations slerped from `parameter` (one
         nondecreasing value per sample) to `new_parameter`, stamped `new_times`."""
         parameter, keep = _strictly_increasing(parameter)
@@ -76,13 +76,13 @@ class ToolPath:
         new_parameter = np.clip(new_parameter, parameter[0], parameter[-1])
         return ToolPath(new_times, positions, slerp(new_parameter).as_quat())
 
-    def at_normalised_times(self, tau: np.ndarray) -> 'ToolPath':
+    def at_normalised_times(self, tau: np.ndarray) -> ToolPath:
         """The path sampled at normalised times tau in [0, 1] (0 = start, 1 = end), keeping
         its own timing: the sample at tau is stamped tau * duration."""
         tau = np.asarray(tau, dtype=float)
         return self.at_parameter(self.times / self.duration, tau, tau * self.duration)
 
-    def by_arc_length(self, step: float) -> 'ToolPath':
+    def by_arc_length(self, step: float) -> ToolPath:
         """Samples every `step` metres along the path (the last one at its end), stamped
         with the times at which the original path passed those points."""
         if not step > 0.0:

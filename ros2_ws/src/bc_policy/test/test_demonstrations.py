@@ -79,7 +79,7 @@ def test_an_episode_without_offline_position_has_no_correction(tmp_path):
     demonstration = load_dataset(directory)[0]
     assert demonstration.offline is None and demonstration.base_p_pulley is None
     with pytest.raises(ValueError, match='no offline reference'):
-        demonstration.correction
+        _ = demonstration.correction
 
 
 @pytest.mark.parametrize('damage, words', [

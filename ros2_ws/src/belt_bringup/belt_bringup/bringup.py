@@ -2,7 +2,7 @@
 
 The default environment has no `ros2 launch`, so the project ships this bringup; on a
 full ROS 2 install `ros2 launch belt_bringup cell.launch.py` starts the same executables
-with the same parameter files (both take them from `belt_bringup.cell.cell_nodes`).
+with the same parameter files (both take them from `belt_bringup.cell_graph.cell_nodes`).
 
     bringup [--params-file cell.yaml] [--output-dir out/graph] [--nodes sim planner ...]
 
@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from belt_bringup.cell import cell_nodes
+from belt_bringup.cell_graph import cell_nodes
 from belt_common.process_graph import Graph, NodeExited
 
 

@@ -42,7 +42,7 @@ hybrid_controller:
       # 80 N. Beyond 300 N (the simulated belt caught on itself or a flange) the arm holds,
       # as a real one would stop; the evaluator judges the tension separately.
       wrench_limit: [300.0, 300.0, 300.0, 50.0, 50.0, 50.0]
-operator:
+simulated_operator:
   ros__parameters:
     use_sim_time: true
     intention: correcting
@@ -58,7 +58,7 @@ recorder:
     use_sim_time: true
     topics: [/joint_states, /force_torque_sensor_broadcaster/wrench,
              /hybrid_controller/tool_pose, /hybrid_controller/correction,
-             /experiment/reference, /human/wrench, /operator/intended_correction,
+             /experiment/reference, /human/wrench, /simulated_operator/intended_correction,
              /sim/belt_state, /sim/target_pulley, /clock]
 planner:
   ros__parameters: {}

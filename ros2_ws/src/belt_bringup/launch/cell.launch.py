@@ -1,6 +1,6 @@
 """ros2 launch belt_bringup cell.launch.py [params_file:=...] [output_dir:=out/graph]: the
 simulated cell's node graph on a full ROS 2 Jazzy install: the same executables with the same
-parameter files as `bringup` starts here (both from belt_bringup.cell.cell_nodes)."""
+parameter files as `bringup` starts here (both from belt_bringup.cell_graph.cell_nodes)."""
 
 from pathlib import Path
 
@@ -9,7 +9,7 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from belt_bringup.cell import cell_nodes
+from belt_bringup.cell_graph import cell_nodes
 
 
 def graph_actions(context, *args, **kwargs):

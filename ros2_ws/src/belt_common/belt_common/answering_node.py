@@ -17,7 +17,7 @@ from __future__ import annotations
 import threading
 import time
 import warnings
-from typing import Callable
+from collections.abc import Callable
 
 from rclpy.service import Service
 

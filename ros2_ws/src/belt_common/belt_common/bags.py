@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import array
 import os
+from collections.abc import Iterable, Mapping, Sequence
 from operator import index
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import yaml
@@ -402,7 +402,7 @@ class BagWriter:
     def closed(self) -> bool:
         return self._mcap is None
 
-    def __enter__(self) -> 'BagWriter':
+    def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc_info) -> None:

@@ -36,7 +36,7 @@ class JointPath:
 
     @staticmethod
     def interpolate(q_start: np.ndarray, q_goal: np.ndarray, velocity_limits: np.ndarray,
-                    velocity_scale: float, steps: int) -> 'JointPath':
+                    velocity_scale: float, steps: int) -> JointPath:
         """Straight joint-space line timed so no joint exceeds velocity_scale * its limit."""
         if not 0.0 < velocity_scale <= 1.0:
             raise ValueError(f'velocity_scale must be in (0, 1], got {velocity_scale}')

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any, Callable, Generic, Mapping, Sequence, TypeVar
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Generic, TypeVar
 
 from rcl_interfaces.msg import (
     FloatingPointRange,

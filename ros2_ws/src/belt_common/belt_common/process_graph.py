@@ -68,7 +68,7 @@ class NodeProcess:
     parameter_files: tuple[Path, ...] = ()
     process: subprocess.Popen | None = None
 
-    def start(self) -> 'NodeProcess':
+    def start(self) -> NodeProcess:
         command = [str(executable_path(self.package, self.executable)),
                    *ros_arguments(self.parameter_files, self.parameters)]
         # Appended: a rerun of the same graph (a resumed experiment) keeps the earlier logs.

@@ -10,8 +10,8 @@ imported only here, when asked for: without an address no Ray process is started
 from __future__ import annotations
 
 import socket
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Iterator
 
 # s to reach a head's port before Ray is asked: ray.init retries an address nobody answers
 # at for as long as it is let (seen: still trying after 7 min).

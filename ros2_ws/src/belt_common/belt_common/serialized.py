@@ -4,7 +4,7 @@ operator's and the simulator's.
 The loop takes `/joint_states` and the wrist wrench as serialized messages, and publishes
 its joint command, tool pose and correction from serialized templates; the operator takes
 the tool pose, the correction and the belt state so, and publishes its push and intended
-correction so (hybrid_controller's operator.py); the simulator publishes each step's
+correction so (hybrid_controller's simulated_operator.py); the simulator publishes each step's
 /clock, joint state, wrenches and belt state so (sim_bridge's sim.py). rclpy's conversion
 between CDR and Python message objects (a Python object per field, each set through a
 checking property) cost the loop about 45 us per joint state, 15 us per wrench and 10 us

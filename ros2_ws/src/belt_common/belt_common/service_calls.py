@@ -9,7 +9,8 @@ experiment checks that no node of its graph has died) passes its own.
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult

@@ -62,7 +62,7 @@ def test_a_send_the_middleware_reports_undelivered_is_retried_until_it_goes_out(
     def send() -> None:
         report = next(reports, None)
         if report is not None:
-            warnings.warn(report, RuntimeWarning)
+            warnings.warn(report, RuntimeWarning, stacklevel=2)
 
     assert send_until_delivered(send, patience=5.0) == 3
 

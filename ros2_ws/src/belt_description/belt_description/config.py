@@ -10,9 +10,10 @@ from __future__ import annotations
 import difflib
 import math
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import yaml
 
@@ -29,7 +30,7 @@ class ConfigError(ValueError):
         super().__init__(f'{self.path}: {key}: {problem}')
 
 
-def load_yaml(path: Path | str) -> 'ConfigReader':
+def load_yaml(path: Path | str) -> ConfigReader:
     """Read a YAML mapping from `path` and wrap it in a ConfigReader."""
     path = Path(path)
     if not path.is_file():
@@ -70,7 +71,7 @@ class ConfigReader:
         self._read.add(key)
         return self._data[key]
 
-    def section(self, key: str) -> 'ConfigReader':
+    def section(self, key: str) -> ConfigReader:
         value = self.raw(key)
         if not isinstance(value, Mapping):
             raise self.error(key, f'must be a mapping, got {type(value).__name__}')

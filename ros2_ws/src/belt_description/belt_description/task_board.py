@@ -55,7 +55,8 @@ class Pulley:
 
 
 @dataclass(frozen=True)
-class Belt:
+class BeltSpec:
+    """The belt as the task specifies it (the seated belt's geometry, not its dynamics)."""
     cross_section_diameter: float
     loop_length: float  # unstretched length of the belt's centre line
 
@@ -94,7 +95,7 @@ class TaskBoard:
     base_T_board: np.ndarray
     plate: Plate
     pulleys: dict[str, Pulley]
-    belt: Belt
+    belt: BeltSpec
     looped_on: str  # the pulley the belt starts on
     target: str     # the pulley the robot stretches it over
     board_p_grasp: np.ndarray  # gripper point holding the belt at the start, board frame
@@ -131,7 +132,7 @@ class TaskBoard:
         """`board_seating_path` in the robot base frame."""
         return self.board_seating_path() @ self.base_T_board[:3, :3].T + self.base_T_board[:3, 3]
 
-    def with_target_offset(self, board_offset_xy: np.ndarray) -> 'TaskBoard':
+    def with_target_offset(self, board_offset_xy: np.ndarray) -> TaskBoard:
         """The same board with the target pulley moved in the plate plane (board frame, m):
         where a real cell's pulley sits when it is off its modelled place."""
         target = self.pulleys[self.target]
@@ -274,7 +275,7 @@ def load_task_board(path: Path | str | None = None) -> TaskBoard:
         raise reader.error('pulleys', f'needs two pulleys, got {len(pulleys)}')
 
     belt_reader = reader.section('belt')
-    belt = Belt(
+    belt = BeltSpec(
         cross_section_diameter=belt_reader.number('cross_section_diameter', positive=True,
                                                   maximum=0.02),
         loop_length=belt_reader.number('loop_length', positive=True, maximum=5.0))

@@ -1,10 +1,10 @@
 """A cell: one copy of the simulated cell's node graph with the client that drives it, and
 the episodes it runs.
 
-The graph is belt_bringup's (`sim`, `hybrid_controller`, `operator`, `recorder`,
+The graph is belt_bringup's (`sim`, `hybrid_controller`, `simulated_operator`, `recorder`,
 `policy_server`, and `planner` in the cell that plans the offline paths, with the
 identified belt model as its parameter file); logs go to `<log_dir>/<node>.log`. An
-episode, all through the graph: `/hybrid_controller/stop`; the operator's `enabled`; the
+episode, all through the graph: `/hybrid_controller/stop`; the simulated_operator's `enabled`; the
 sim's `seed`; the recorder's `output_dir` and `episode.*` metadata; `/sim/reset` (the arm
 back at the start, the belt looped on the large pulley and held); 0.6 s of sim time for
 the controller's wrench tare; `/recorder/start`; the reference (an offline path, or the
@@ -32,7 +32,7 @@ from nav_msgs.msg import Path as PathMessage
 from nav_msgs.srv import GetPlan
 
 from bc_policy.demonstrations import read_offline_paths
-from belt_bringup.cell import cell_nodes
+from belt_bringup.cell_graph import cell_nodes
 from belt_common.messages import (
     matrix_to_pose,
     path_message,
@@ -100,7 +100,7 @@ class Cell:
         """
         try:
             self.graph.start('sim', hold_until_reset=True)
-            for name in ('hybrid_controller', 'operator', 'recorder'):
+            for name in ('hybrid_controller', 'simulated_operator', 'recorder'):
                 self.graph.start(name)
             if planner:
                 self.graph.start('planner', **self.planner_overrides)
@@ -196,7 +196,7 @@ class Cell:
         client, timing = self.client, self.timing
         bag_dir = self.run_dir / 'bags' / spec.id
         client.trigger('/hybrid_controller/stop')
-        client.set_parameters('operator', {'enabled': spec.operator})
+        client.set_parameters('simulated_operator', {'enabled': spec.operator})
         client.set_parameters('sim', {'seed': spec.seed})
         client.set_parameters('recorder', {
             'output_dir': str(bag_dir), 'episode.path_id': f'offline_path_{spec.path_index}',

@@ -7,13 +7,13 @@ Stages, in order; each leaves its artefacts under the output directory and is re
 in `run.json` when it completes; a rerun skips completed stages and, inside the episode
 stages, completed episodes, so a failed or interrupted run resumes where it stopped:
 
-1. `identify`: the sim's pull test (`sim_bridge.pull_test`, the truth seed
+1. `identify`: the sim's pull test (`sim_bridge.pull_experiment`, the truth seed
    `seeds.identification`) is fitted (`belt_planner.identify`); the identified Hunt-Crossley
    model becomes a parameter file of the planner.
 2. `offline_paths`: the planner node (started with that file after its defaults) plans the
    batch through `/planner/generate`.
 3. `demonstrations`: offline paths 0..D-1, each on its own randomised task instance,
-   followed by `hybrid_controller` while the simulated `operator` corrects them by
+   followed by `hybrid_controller` while the `simulated_operator` corrects them by
    pushing; `recorder` records each episode; the sim releases the belt and evaluates.
 4. `train`: the demonstrations that succeeded (`training.demonstrations`) are exported
    (`demo_recorder.dataset`) and three policies trained (`bc_policy.train`): on them alone,
@@ -39,9 +39,9 @@ import json
 import shutil
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable
 
 import yaml
 
@@ -55,7 +55,7 @@ from belt_description.config import ConfigError
 from belt_description.robot import load_robot_config
 from belt_description.task_board import load_task_board
 from belt_experiment.cell import Cell, EpisodeSpec
-from belt_experiment.cells import (
+from belt_experiment.cell_pool import (
     CellSettings,
     LocalCells,
     RayCells,
@@ -69,7 +69,7 @@ from belt_experiment.run import RUN_FILE, HeldOut, Run, StageFailed, log
 from belt_planner.identification import IdentificationError, planner_parameters
 from belt_planner.identify import SampleError, identify
 from demo_recorder.dataset import export_dataset
-from sim_bridge.pull_test import pull_test
+from sim_bridge.pull_experiment import pull_experiment
 
 
 @dataclass(frozen=True)
@@ -135,7 +135,7 @@ class Experiment:
         directory.mkdir(parents=True)
         seed = self.config.seeds.identification
         log(f'identify: pull test on the belt of truth seed {seed}')
-        pull = pull_test(seed, directory / 'pull_test.csv', directory / 'pull_bag')
+        pull = pull_experiment(seed, directory / 'pull_test.csv', directory / 'pull_bag')
         fit = identify(directory / 'pull_bag')
         parameters = directory / 'planner_parameters.yaml'
         parameters.write_text('# The Hunt-Crossley model identified from the pull test, as '

@@ -23,10 +23,10 @@ from __future__ import annotations
 import json
 import multiprocessing
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -74,7 +74,7 @@ class BatchSummary:
 # The batch holds results, offered like the planner's latched ~/path: reliable, transient.
 BATCH_QOS = qos_profiles_yaml([LATCHED_QOS])
 
-_worker: 'BatchWorker | None' = None  # a pool process's planner
+_worker: BatchWorker | None = None  # a pool process's planner
 
 
 def _init_worker(config: PlannerConfig, q_start: np.ndarray) -> None:

@@ -1,7 +1,7 @@
 """Console script `identify`: fit the Hunt-Crossley belt model to pull-test samples.
 
     identify samples.csv --output hunt_crossley.yaml
-    identify pull_test_bag/ --topic /sim/belt_state --output hunt_crossley.yaml
+    identify pull_bag/ --topic /sim/belt_state --output hunt_crossley.yaml
 
 A CSV needs the columns `elongation_m`, `elongation_rate_mps` and `tension_n` (the sim's
 pull test writes them, with `time_s`). A bag is read with rosbags: each

@@ -18,8 +18,8 @@ newtons and radians weigh comparably. No rclpy.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import osqp

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import bisect
 import struct
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 # A sequence number above this is the middleware saying it has none (rmw's "unsupported").
 MAX_SEQUENCE_NUMBER = 2 ** 63 - 1

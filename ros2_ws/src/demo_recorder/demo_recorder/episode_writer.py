@@ -16,12 +16,13 @@ and reported, later messages are counted as dropped.
 
 from __future__ import annotations
 
+import functools
 import queue
 import threading
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping
 
 from belt_common.bags import BagError, BagWriter
 
@@ -152,7 +153,7 @@ class EpisodeWriter:
             began = time.thread_time()
             with self._lock:
                 if self.error is None:
-                    self._guard(lambda: self._bag.write_many(batch))
+                    self._guard(functools.partial(self._bag.write_many, batch))
                 if self.error is None and not stopping:  # close() flushes and syncs itself
                     self._guard(lambda: self._bag.flush(sync=True))
             self.write_seconds += time.thread_time() - began

@@ -9,7 +9,7 @@ from typing import Any
 from belt_description.config import ConfigError, Setting
 from hybrid_controller.operator_model import OperatorSettings
 
-PACKAGE, NODE = 'hybrid_controller', 'operator'
+PACKAGE, NODE = 'hybrid_controller', 'simulated_operator'
 INTENTIONS = ('correcting', 'seating', 'offset')
 # The person's dynamics (operator_model.OperatorSettings), one parameter each.
 PERSON: dict[str, Setting] = {

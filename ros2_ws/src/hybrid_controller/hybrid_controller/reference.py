@@ -60,12 +60,12 @@ class ToolReference:
 
     @classmethod
     def from_joint_path(cls, path: JointPath, kinematics: Kinematics,
-                        frame: str | None = None) -> 'ToolReference':
+                        frame: str | None = None) -> ToolReference:
         poses = np.array([kinematics.frame_pose(q, frame) for q in path.positions])
         return cls(path.times, poses[:, :3, 3], poses[:, :3, :3])
 
     @classmethod
-    def from_poses(cls, times: np.ndarray, base_T_tool: np.ndarray) -> 'ToolReference':
+    def from_poses(cls, times: np.ndarray, base_T_tool: np.ndarray) -> ToolReference:
         base_T_tool = np.asarray(base_T_tool, dtype=float)
         return cls(np.asarray(times, dtype=float) - float(times[0]), base_T_tool[:, :3, 3],
                    base_T_tool[:, :3, :3])

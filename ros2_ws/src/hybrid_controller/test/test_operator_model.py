@@ -22,7 +22,7 @@ def offset_operator(settings, offset=OFFSET, seed=0):
     return SimulatedOperator(settings, OffsetIntention(settings, GROOVE, offset), seed=seed)
 
 
-def compliant_tool(operator, stiffness, seconds, height, belt_force=np.zeros(3)):
+def compliant_tool(operator, stiffness, seconds, height, belt_force=(0.0, 0.0, 0.0)):
     """A tool on an admittance (mass-damper-spring about the reference) pushed by the person."""
     mass, damping = 10.0, 300.0
     reference = GROOVE + [0.02, 0.0, height]
@@ -108,8 +108,9 @@ def test_the_seating_intention_leads_the_tool_round_the_real_pulley_at_the_refer
     assert np.sqrt(np.mean(np.square(off_path))) < 2e-3
 
 
-def correcting(settings=OperatorSettings(noise_std=0.0)):
+def correcting(settings=None):
     """What works: out to +y and back, then down; the other pulley 130 mm along -x."""
+    settings = settings or OperatorSettings(noise_std=0.0)
     path = np.array([[0.80, 0.00, 0.07], [0.80, 0.02, 0.05], [0.80, 0.00, 0.04],
                      [0.80, 0.00, 0.03]])
     return CorrectingIntention(settings, path, np.array([0.67, 0.0, 0.03]),

@@ -26,8 +26,8 @@ whose centre lines come nearer than one diameter are pushed apart (mass-weighted
 their closest points' line, friction taking back their relative sliding up to the belt's
 Coulomb coefficient times the push, inelastic), before the board's solids push out what
 still penetrates them. Without it crossing strands passed through each other, and a belt
-doubled in a groove made the solve blow up. `Belt.fault` checks every step for the
-signs of a solve gone wrong; `Belt.closest_strands` tells a belt caught on itself.
+doubled in a groove made the solve blow up. `ElasticBelt.fault` checks every step for the
+signs of a solve gone wrong; `ElasticBelt.closest_strands` tells a belt caught on itself.
 
 Mass scaling: the solver accelerates `inertial_mass` (default 0.15 kg) while gravity pulls
 with the belt's own weight; a heavier inertia keeps the per-substep motion near kinks small
@@ -79,7 +79,7 @@ class BeltParameters:
     nodes: int = 80           # 5 mm apart: gaps between the 4 mm node spheres stay
     #                           narrower than the 3 mm flanges, so a flange cannot slip through
     rate_filter_time: float = 0.01  # s, low-pass of the elongation rate the damping uses
-    #                           (see Belt.step: the solve's length jitter is not the loop's rate)
+    #                           (see ElasticBelt.step: the length jitter is not the loop's rate)
     self_contact: bool = True  # strands touch each other (off only to measure what it costs)
 
     def __post_init__(self) -> None:
@@ -279,7 +279,7 @@ def seated_path(board: TaskBoard) -> np.ndarray:
 
 
 
-class Belt:
+class ElasticBelt:
     """State and stepping of the belt. The state is kept in the board frame; the interface
     speaks the robot base frame."""
 

@@ -63,7 +63,7 @@ def seating(board_p_nodes: np.ndarray, board: TaskBoard) -> dict:
 
 def strand_contact(closest: tuple[float, int, int], diameter: float) -> dict:
     """Is the belt caught on itself (two strands crossed or doubled, touching)? From the
-    closest two edges that could touch (`Belt.closest_strands`: distance, edges). A belt
+    closest two edges that could touch (`ElasticBelt.closest_strands`: distance, edges). A belt
     seated on both pulleys has none nearer than about 10 mm."""
     distance, first, second = closest
     return {'closest_strands_m': distance, 'closest_strands_edges': [first, second],

@@ -7,7 +7,7 @@ depart from the task's seating motion, open loop in the world:
 - `early release`: displaced, and let go somewhere between 20 % and 95 % of the way;
 - `swing`: displaced, and one via point swung `SWING_ANGLE` further round the pulley,
   enough for the strands to cross over the flange.
-A run passes when its solve never reported a fault (`Belt.fault`: non-finite state, an
+A run passes when its solve never reported a fault (`ElasticBelt.fault`: non-finite state, an
 edge or node speed beyond its bound, tension beyond what the stretch gives); the belt may
 well end up unseated, or caught on itself.
 """

@@ -30,9 +30,9 @@ from belt_common.messages import quaternion_to_rotation, rotation_to_quaternion
 from belt_description.robot import RobotConfig, load_robot_config
 from belt_description.task_board import TaskBoard, load_task_board
 from sim_bridge.belt import (
-    Belt,
     BeltParameters,
     BoardSolids,
+    ElasticBelt,
     resample_closed,
     seated_path,
     start_path,
@@ -156,7 +156,7 @@ class SimWorld:
         self._feed_forward_steps = 0
         self._command_step = getattr(self, 'steps', 0)
 
-    def _make_belt(self, shape: str, board_p_grasp: np.ndarray | None) -> Belt:
+    def _make_belt(self, shape: str, board_p_grasp: np.ndarray | None) -> ElasticBelt:
         truth, board = self.truth, self.board
         parameters = BeltParameters(
             rest_length=truth.rest_length, axial_stiffness=truth.axial_stiffness,
@@ -171,7 +171,7 @@ class SimWorld:
         base_path = (board.base_T_board[:3, :3] @ resample_closed(board_path,
                                                                   parameters.nodes).T).T \
             + board.base_T_board[:3, 3]
-        belt = Belt(parameters, solids, base_path)
+        belt = ElasticBelt(parameters, solids, base_path)
         if shape == 'start':
             tcp = self.gripper_position()
             if not belt.grasp(tcp, GRASP_REACH):

@@ -13,9 +13,9 @@ from pybullet_utils.bullet_client import BulletClient
 from belt_common.kinematics import Kinematics
 from belt_description.task_board import load_task_board
 from sim_bridge import belt_kernels
-from sim_bridge.belt import Belt, BeltParameters, BoardSolids, resample_closed, seated_path
+from sim_bridge.belt import BeltParameters, BoardSolids, ElasticBelt, resample_closed, seated_path
 from sim_bridge.evaluation import seating, strand_contact
-from sim_bridge.pull_test import CSV_HEADER, PullSchedule, run, write_bag, write_csv
+from sim_bridge.pull_experiment import CSV_HEADER, PullSchedule, run, write_bag, write_csv
 from sim_bridge.truth import nominal_truth
 from sim_bridge.world import SimWorld
 
@@ -76,10 +76,10 @@ def test_board_solids_agree_with_pybullet_and_the_compiled_kernel():
         client.disconnect()
 
 
-def seated_belt(parameters: BeltParameters) -> Belt:
+def seated_belt(parameters: BeltParameters) -> ElasticBelt:
     nodes = resample_closed(seated_path(BOARD), parameters.nodes)
     base_nodes = nodes @ BOARD.base_T_board[:3, :3].T + BOARD.base_T_board[:3, 3]
-    return Belt(parameters, BoardSolids(BOARD), base_nodes)
+    return ElasticBelt(parameters, BoardSolids(BOARD), base_nodes)
 
 
 def test_seated_belt_tension_is_the_stiffness_times_the_stretch_and_stays_seated():
@@ -118,7 +118,7 @@ def pull_rows():
     world.close()
 
 
-def test_pull_test_csv_is_in_tension_at_several_rates(pull_rows, tmp_path):
+def test_pull_experiment_csv_is_in_tension_at_several_rates(pull_rows, tmp_path):
     rows, truth, _ = pull_rows
     path = tmp_path / 'pull.csv'
     write_csv(path, rows)
@@ -165,7 +165,7 @@ def test_belt_stays_intact_through_repeated_stretching_and_release(pull_rows):
     world.close()
 
 
-def test_pull_test_bag_reads_back_with_the_mcap_library(pull_rows, tmp_path):
+def test_pull_experiment_bag_reads_back_with_the_mcap_library(pull_rows, tmp_path):
     rows, _, _ = pull_rows
     assert write_bag(tmp_path / 'bag', rows) == len(rows)
     mcap_files = list((tmp_path / 'bag').glob('*.mcap'))
@@ -180,7 +180,7 @@ def test_pull_test_bag_reads_back_with_the_mcap_library(pull_rows, tmp_path):
 
 
 def push_one_strand_across_the_other(parameters: BeltParameters,
-                                     jump: float | None = None) -> tuple[Belt, float, list]:
+                                     jump: float | None = None) -> tuple[ElasticBelt, float, list]:
     """Hold the seated belt's +y span at its middle and carry it 50 mm in -y in 1 s, through
     where the -y span runs, then hold it there 0.5 s (or jump the gripper by `jump` in one
     step): the belt, the closest the strands came (m), the faults of each step."""

@@ -20,8 +20,9 @@ def cell():
     world.close()
 
 
-def run(cell, variant=MotionVariant()):
+def run(cell, variant=None):
     world, kinematics = cell
+    variant = variant or MotionVariant()
     world.reset()
     return run_motion(world, kinematics, world.nominal_board, variant)
 

@@ -14,7 +14,7 @@ from belt_description.paths import share_file
 
 # Each node of the cell, by executable name, with the package it lives in.
 CELL_NODES = {'sim': 'sim_bridge', 'hybrid_controller': 'hybrid_controller',
-              'operator': 'hybrid_controller', 'recorder': 'demo_recorder',
+              'simulated_operator': 'hybrid_controller', 'recorder': 'demo_recorder',
               'planner': 'belt_planner', 'policy_server': 'bc_policy'}
 
 

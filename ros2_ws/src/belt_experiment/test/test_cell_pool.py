@@ -2,7 +2,7 @@
 as given, so a policy's episodes still come one after another."""
 
 from belt_experiment.cell import EpisodeSpec
-from belt_experiment.cells import dispatch_order
+from belt_experiment.cell_pool import dispatch_order
 from belt_experiment.results import CONDITIONS
 
 

@@ -1,4 +1,4 @@
-"""Console script `pull_test`: the belt identification experiment in the simulated cell.
+"""Console script `pull_experiment`: the belt identification experiment in the simulated cell.
 
 The belt is looped in the start pulley's groove and held by the gripper in the groove plane,
 on the centre line on the side away from the other pulley, where it is just taut. The arm
@@ -12,7 +12,7 @@ also writes the samples as /sim/belt_state (geometry_msgs/Vector3Stamped) to a r
 It drives the world module directly rather than the running graph: the experiment is then
 deterministic for a seed and runs as fast as the machine allows.
 
-    pull_test --output pull.csv [--seed 3] [--rates 1 4 16] [--amplitude 4] [--bag DIR]
+    pull_experiment --output pull.csv [--seed 3] [--rates 1 4 16] [--amplitude 4] [--bag DIR]
 """
 
 from __future__ import annotations
@@ -163,7 +163,7 @@ class PullTestResult:
     true_loop_stiffness_n_per_m: float   # the truth's, for comparing with the identified one
 
 
-def pull_test(seed: int, output: Path, bag: Path | None = None,
+def pull_experiment(seed: int, output: Path, bag: Path | None = None,
               schedule: PullSchedule = PullSchedule()) -> PullTestResult:
     """Run the pull test on the belt of truth `seed` (-1: nominal) in a world of its own;
     the samples go to the CSV `output` (and the bag `bag`). ValueError, RuntimeError or
@@ -201,11 +201,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         schedule = PullSchedule(tuple(rate * 1e-3 for rate in args.rates),
                                 args.amplitude * 1e-3, args.hold)
-        result = pull_test(args.seed, args.output, args.bag, schedule)
+        result = pull_experiment(args.seed, args.output, args.bag, schedule)
     except (ValueError, RuntimeError, OSError) as error:
-        print(f'[pull_test] failed: {error}', file=sys.stderr)
+        print(f'[pull_experiment] failed: {error}', file=sys.stderr)
         return 1
-    print(f'[pull_test] {result.samples} samples, {result.simulated_s:.2f} s simulated in '
+    print(f'[pull_experiment] {result.samples} samples, {result.simulated_s:.2f} s simulated in '
           f'{result.wall_s:.2f} s; elongation up to {result.max_elongation_m * 1e3:.2f} mm, '
           f'tension up to {result.max_tension_n:.2f} N ({result.samples_in_tension} samples in '
           f'tension); true loop stiffness {result.true_loop_stiffness_n_per_m:.0f} N/m; wrote '

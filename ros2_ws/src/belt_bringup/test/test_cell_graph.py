@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from bc_policy.policy_server import SETTINGS as POLICY_SERVER
-from belt_bringup.cell import CELL_NODES, cell_nodes, cell_parameter_file
+from belt_bringup.cell_graph import CELL_NODES, cell_nodes, cell_parameter_file
 from belt_description.config import ConfigError, check_setting, read_parameter_file
 from belt_description.paths import share_file
 from belt_planner.planner_config import SETTINGS as PLANNER
@@ -18,7 +18,7 @@ from hybrid_controller.controller_config import SETTINGS as CONTROLLER
 from hybrid_controller.operator_config import SETTINGS as OPERATOR
 from sim_bridge.sim_config import SETTINGS as SIM
 
-NODE_SETTINGS = {'sim': SIM, 'hybrid_controller': CONTROLLER, 'operator': OPERATOR,
+NODE_SETTINGS = {'sim': SIM, 'hybrid_controller': CONTROLLER, 'simulated_operator': OPERATOR,
                  'recorder': RECORDER, 'planner': PLANNER, 'policy_server': POLICY_SERVER}
 
 
@@ -105,10 +105,10 @@ def test_every_cell_parameter_is_declared_by_its_node_and_in_range(node):
     # The fast lockstep: the sim runs it, and everything that keeps time follows sim time.
     if node == 'sim':
         assert given['time_mode'] == 'fast' and 'use_sim_time' not in given
-    if node in ('hybrid_controller', 'operator', 'recorder'):
+    if node in ('hybrid_controller', 'simulated_operator', 'recorder'):
         assert given['use_sim_time'] is True
     # The controller and the operator follow the same reference.
-    if node in ('hybrid_controller', 'operator'):
+    if node in ('hybrid_controller', 'simulated_operator'):
         assert given['topics.reference'] == '/experiment/reference'
 
 

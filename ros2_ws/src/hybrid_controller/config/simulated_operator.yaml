@@ -2,7 +2,7 @@
 # parameter of the node, declared with its range and description in
 # hybrid_controller/operator_config.py. These are the defaults; `--ros-args --params-file FILE`
 # and `-p name:=value` override them.
-operator:
+simulated_operator:
   ros__parameters:
     # The person's hand (operator_model.OperatorSettings).
     stiffness: 400.0          # N/m, a relaxed human arm guiding a tool
