@@ -38,11 +38,11 @@ from pathlib import Path
 
 import rclpy
 from bench_output import write_figures
-from lockstep_episode import cpu_seconds, lockstep_figures, record_episode
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from std_srvs.srv import Trigger
 
+from belt_bringup.lockstep_episode import cpu_seconds, lockstep_figures, record_episode
 from belt_common.process_graph import NodeProcess
 
 HERE = Path(__file__).resolve().parent

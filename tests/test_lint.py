@@ -1,5 +1,6 @@
-"""The workspace passes its linter (ruff with the checked-in ruff.toml: pycodestyle errors and
-warnings, pyflakes, import order), as ament_flake8's test does for a ROS package."""
+"""The workspace passes its linter (ruff with the checked-in ruff.toml: pycodestyle, pyflakes,
+import order, bugbear, pyupgrade, pep8 naming, module docstrings), as ament_flake8's test does
+for a ROS package."""
 
 import subprocess
 import sys

@@ -11,7 +11,6 @@ rosbags and with the mcap library.
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,11 +26,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from belt_bringup.lockstep_episode import STEP_NS, bag_steps, record_episode
 from belt_common.messages import message_class
 from belt_common.process_graph import NodeProcess, executable_path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
-from lockstep_episode import STEP_NS, bag_steps, record_episode  # noqa: E402
 
 SECONDS = 6.0  # sim time recorded
 LOADED = {'test.writer_stall': 1.0, 'max_queued': 300}

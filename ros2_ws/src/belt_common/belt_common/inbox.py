@@ -1,14 +1,12 @@
 """Subscriptions whose messages a thread of the node's own waits for and takes.
 
 rclpy's executor rebuilds its wait set in Python at every wake-up, over every entity of the
-node (its parameter services among them), and hands a message over in several more steps.
-For a 500 Hz input that machinery cost more than the callback: the sim's executor thread
-took 30 % of its CPU handing the controller's commands to the physics thread, and half of
-the simulated operator's CPU went to its executor. An inbox's subscriptions are in a
-callback group the executor never runs (`TakenByThread`); one thread waits on them with a
-small wait set of its own and takes each message itself (`take_message`, as rclpy's own
-`wait_for_message` does). A guard condition in the same wait set lets another thread end a
-wait (a reset, a parameter change, the node's shutdown).
+node (its parameter services among them), and hands a message over in several more steps:
+for a 500 Hz input that machinery costs more than the callback. An inbox's subscriptions are
+in a callback group the executor never runs (`TakenByThread`); one thread waits on them
+with a small wait set of its own and takes each message itself, as rclpy's own
+`wait_for_message` does (`belt_common.rclpy_internals`). A guard condition in the same wait
+set lets another thread end a wait (a reset, a parameter change, the node's shutdown).
 
 Thread use: `subscribe`, `unsubscribe_all`, `take` and `wait` belong to the thread that
 takes (or to one thread before it starts); `wake` may be called from any thread.
@@ -17,14 +15,13 @@ takes (or to one thread before it starts); `wake` may be called from any thread.
 from __future__ import annotations
 
 from collections.abc import Callable
-from contextlib import ExitStack
 
 from rclpy.guard_condition import GuardCondition
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
+from belt_common.rclpy_internals import SubscriptionWaitSet, take_all
 from belt_common.taken_by_thread import TakenByThread
 
 
@@ -68,33 +65,20 @@ class Inbox:
         """Hand every message waiting over to its callback; whether there was one."""
         taken = False
         for subscription, callback, raw in self._inputs:
-            while True:
-                with subscription.handle:
-                    result = subscription.handle.take_message(subscription.msg_type, raw)
-                if result is None:
-                    break
-                callback(result[0])
+            for message, _ in take_all(subscription, raw):
+                callback(message)
                 taken = True
         return taken
 
     def wait(self, timeout: float) -> bool:
         """Wait at most `timeout` s for a message on a waking subscription or a wake-up,
         then take what came (on every subscription); whether anything did."""
-        wait_set = self._wait_set
-        with ExitStack() as handles:
-            wait_set.clear_entities()
-            for subscription in self._waking:
-                handles.enter_context(subscription.handle)
-                wait_set.add_subscription(subscription.handle)
-            handles.enter_context(self._wake.handle)
-            wait_set.add_guard_condition(self._wake.handle)
-            wait_set.wait(int(timeout * 1e9))
-            woken = bool(wait_set.get_ready_entities('guard_condition'))
+        _, woken = self._wait_set.wait(self._waking, timeout, (self._wake,))
         return self.take() or woken
 
     def wake(self) -> None:
         """End a wait now (from any thread)."""
         self._wake.trigger()
 
-    def _new_wait_set(self):
-        return _rclpy.WaitSet(len(self._waking), 1, 0, 0, 0, 0, self._node.context.handle)
+    def _new_wait_set(self) -> SubscriptionWaitSet:
+        return SubscriptionWaitSet(self._node.context, len(self._waking), 1)

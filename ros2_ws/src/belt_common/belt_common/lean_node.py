@@ -4,11 +4,8 @@ By default rclpy gives every publisher and subscription two event handlers (inco
 QoS, incompatible type) that log a warning. Each is a waitable, and a SingleThreadedExecutor
 builds its wait set anew in Python at every wake-up: it filters, enters, counts, adds and
 afterwards checks every one of them. A node of the lockstep cell wakes several times a sim
-step (its /clock, its inputs), so that work was paid thousands of times a sim second.
-Without it the cells bench's 8 episodes took 185.8 s on one cell and 144.1 s on two, against
-223.6 and 176.1 s, then 228.1 and 180.7 s, of the code before, run just before and after
-it; every record the same to the bit (docs/BENCHMARKS.md, "Cells"). A publish-and-answer
-round trip between two processes whose nodes have ten more publishers: 0.74 ms, not 1.32.
+step (its /clock, its inputs), so that work would be paid thousands of times a sim second
+(the cells bench measures what it costs: docs/BENCHMARKS.md).
 
 A mismatch is still reported: by the other endpoint (`ros2 topic echo`, rviz and rqt keep
 rclpy's or rclcpp's defaults), and `ros2 topic info --verbose` shows both ends' QoS. An
@@ -25,6 +22,8 @@ from __future__ import annotations
 
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
+
+from belt_common.rclpy_internals import detach_clock_topic
 
 
 class LeanNode(Node):
@@ -44,6 +43,5 @@ class LeanNode(Node):
         """With use_sim_time: stop rclpy's time source from taking /clock for this node.
 
         The clock stays on ROS time, at the last /clock heard (0 before any), and moves only
-        when the node sets it (`get_clock().set_ros_time_override`). rclpy has no public
-        call for this; the time source is the node's own (`Node._time_source`)."""
-        self._time_source.detach_node()
+        when the node sets it (`get_clock().set_ros_time_override`)."""
+        detach_clock_topic(self)

@@ -19,9 +19,9 @@ from rclpy.executors import (
     MultiThreadedExecutor,
     SingleThreadedExecutor,
 )
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
+from belt_common.rclpy_internals import RCLError
 from belt_description.config import ConfigError
 
 # How long, after a SIGINT, rclpy's signal thread gets to shut the context down.
@@ -107,7 +107,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     except (ConfigError, ValueError, InvalidParameterValueException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
-    except (_rclpy.RCLError, RuntimeError, NotInitializedException):
+    except (RCLError, RuntimeError, NotInitializedException):
         # SIGINT shuts the context down from rclpy's signal handler; if that lands while the
         # executor builds its wait set or takes a message, rclpy raises RCLError (or a
         # pybind11 RuntimeError from the take) instead of ExternalShutdownException, and a

@@ -30,13 +30,12 @@ import time
 from dataclasses import dataclass
 
 from rclpy.clock_type import ClockType
-from rclpy.event_handler import QoSSubscriptionEventType, UnsupportedEventTypeError
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
+from belt_common.rclpy_internals import message_lost_events, take_all
 from belt_common.taken_by_thread import TakenByThread
 from demo_recorder.episode_check import SimClock, TopicAccount, clock_time_ns
 from demo_recorder.episode_writer import EpisodeWriter
@@ -97,15 +96,7 @@ class Intake:
         if account is not None:
             account.saw_publishers(publishers)
             self.accounts[topic] = account
-        try:
-            # Polled by the intake thread rather than handed to the executor as an event
-            # handler: each entity in the executor's wait set costs it on every wake-up.
-            with subscription.handle:
-                lost_events = _rclpy.EventHandle(
-                    subscription.handle,
-                    QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST)
-        except UnsupportedEventTypeError:
-            lost_events = None
+        lost_events = message_lost_events(subscription)  # polled by the intake thread
         # Published last: the intake thread iterates over a copy of this dict.
         self._subscribed = {**self._subscribed,
                             topic: _Subscribed(subscription, lost_events, account)}
@@ -175,12 +166,8 @@ class Intake:
         for topic, entry in subscribed.items():
             subscription = entry.subscription
             try:
-                with subscription.handle:
-                    take = subscription.handle.take_message
-                    while (result := take(subscription.msg_type, True)) is not None:
-                        data, info = result
-                        taken.append((info.get('received_timestamp') or now_ns, topic, data,
-                                      info))
+                taken.extend((info.get('received_timestamp') or now_ns, topic, data, info)
+                             for data, info in take_all(subscription, True))
             except Exception:  # noqa: BLE001 - InvalidHandle: destroyed during shutdown
                 if self.node.context.ok():
                     raise

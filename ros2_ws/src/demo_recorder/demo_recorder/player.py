@@ -23,7 +23,6 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -37,6 +36,7 @@ from belt_common.answering_node import AnsweringNode
 from belt_common.messages import message_class
 from belt_common.node_main import init_rclpy
 from belt_common.parameters import NodeParameters
+from belt_common.rclpy_internals import RCLError
 from belt_description.config import ConfigError, Setting
 from demo_recorder.bag_reader import BagReadError, read_bag
 from demo_recorder.playback import CLOCK_TOPIC, OfferedQos, offer_qos, plan_playback
@@ -187,7 +187,7 @@ def main(args: list[str] | None = None) -> int:
     except (BagReadError, ConfigError, ValueError, InvalidParameterValueException) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
-    except (_rclpy.RCLError, RuntimeError):  # after BagReadError, itself a RuntimeError
+    except (RCLError, RuntimeError):  # after BagReadError, itself a RuntimeError
         if rclpy.ok():  # not the SIGINT shutdown race (see belt_common.node_main)
             raise
     finally:

@@ -5,8 +5,8 @@
 wait-set bookkeeping), which the loop thread waited for. So they are subscriptions of a
 second node, `hybrid_controller_loop`, that no executor spins: each cycle the loop takes
 the newest message of each itself, as CDR bytes (`belt_common.serialized`: rclpy's
-message objects were a third of the cycle), and reads it here. (The pattern of rclpy's own
-wait_for_message: a wait set and take_message.) The values and times held here belong to
+message objects were a third of the cycle), and reads it here (the pattern of rclpy's own
+wait_for_message: `belt_common.rclpy_internals`). The values and times held here belong to
 the loop thread alone; times are on the loop's clock (s).
 """
 
@@ -14,15 +14,14 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from contextlib import ExitStack
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from belt_common.qos import NEWEST_DELIVERED_QOS, STATE_SUBSCRIBER_QOS
+from belt_common.rclpy_internals import SubscriptionWaitSet, take_one
 from belt_common.serialized import JointStateReader, read_stamped
 from hybrid_controller.safety import SafetyMonitor, vector_problem
 
@@ -66,8 +65,8 @@ class LoopInputs:
         self._guidance_input = (None if guidance_topic is None else
                                 self.node.create_subscription(
                                     WrenchStamped, guidance_topic, lambda _: None, qos))
-        self._joint_state_wait = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
-        self._step_inputs_wait = _rclpy.WaitSet(2, 0, 0, 0, 0, 0, context.handle)
+        self._joint_state_wait = SubscriptionWaitSet(context, 1)
+        self._step_inputs_wait = SubscriptionWaitSet(context, 2)
 
     def destroy(self) -> None:
         self.node.destroy_node()
@@ -101,23 +100,13 @@ class LoopInputs:
             remaining = deadline - time.monotonic()
             if not behind or remaining <= 0.0:
                 return
-            wait_set = self._step_inputs_wait
-            with ExitStack() as handles:
-                wait_set.clear_entities()
-                for subscription in behind:
-                    handles.enter_context(subscription.handle)
-                    wait_set.add_subscription(subscription.handle)
-                wait_set.wait(int(remaining * 1e9))
+            self._step_inputs_wait.wait(behind, remaining)
             self.take()
 
     def wait_for_joint_state(self, timeout: float) -> bool:
         """Block until a joint state is waiting (lockstep), at most `timeout` s."""
-        wait_set = self._joint_state_wait
-        with self._joint_state_input.handle:
-            wait_set.clear_entities()
-            wait_set.add_subscription(self._joint_state_input.handle)
-            wait_set.wait(int(timeout * 1e9))
-            return bool(wait_set.get_ready_entities('subscription'))
+        ready, _ = self._joint_state_wait.wait((self._joint_state_input,), timeout)
+        return ready
 
     def problem(self, now: float, monitor: SafetyMonitor, require_wrench: bool) -> str | None:
         """Why the joint state or wrench cannot be used at `now`, or None.
@@ -142,8 +131,7 @@ class LoopInputs:
     def _take_newest(self, subscription) -> tuple[bytes, float] | None:
         """The newest message waiting in a loop input, serialized, and when it arrived
         (monotonic s). The inputs keep one message (depth 1): one take gets the newest."""
-        with subscription.handle:
-            taken = subscription.handle.take_message(subscription.msg_type, True)
+        taken = take_one(subscription, True)
         if taken is None:
             return None
         raw, info = taken

@@ -1,6 +1,7 @@
 """The elastic belt: a closed chain of nodes with implicit axial elasticity, contacts, friction.
 
-Pure Python/numpy with numba-compiled inner loops (`belt_kernels`); no rclpy, no PyBullet.
+Pure Python/numpy with numba-compiled inner loops (`belt_kernels`, `belt_self_contact`); no
+rclpy, no PyBullet.
 
 Model. The belt's centre line is a ring of `nodes` point masses; edge e joins node e to node
 e+1 (mod N) and carries T_e = k_e C_e + lambda d d_dot for stretch C_e = |x_e+1 - x_e| -
@@ -44,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from belt_description.task_board import TaskBoard
-from sim_bridge import belt_kernels
+from sim_bridge import belt_kernels, belt_self_contact
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  # m/s^2, base frame (z up)
 # Bounds a belt of the task stays well inside, which a solve that blew up passes at once
@@ -346,7 +347,7 @@ class ElasticBelt:
     def closest_strands(self) -> tuple[float, int, int]:
         """Smallest distance (m) between the centre lines of two edges that could touch
         (three or more apart round the ring), and those two edges."""
-        distance, first, second = belt_kernels.closest_strands(self._positions)
+        distance, first, second = belt_self_contact.closest_strands(self._positions)
         return float(distance), int(first), int(second)
 
     def fault(self) -> str | None:

@@ -1,5 +1,6 @@
 """One recorded episode of the sim in fast mode, in lockstep with the controller, and what
-its bag holds (used by bench/recorder.py and tests/test_recorder_lockstep.py).
+its bag holds: the recorder's check in the running graph (bench/recorder.py measures it,
+tests/test_recorder_lockstep.py asserts it).
 
 The sim (fast mode, as fast as the lockstep goes), the hybrid controller (use_sim_time,
 holding the arm: it answers every state) and the recorder (use_sim_time, the experiment's
