@@ -6,10 +6,7 @@ set to."""
 import os
 import time
 
-import pytest
-import rclpy
 from rclpy.clock_type import ClockType
-from rclpy.context import Context
 from rclpy.event_handler import EventHandler, SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -21,14 +18,6 @@ from belt_common.lean_node import LeanNode
 from belt_common.qos import LATCHED_QOS
 
 TOPIC = f'/lean_node_test_{os.getpid()}'
-
-
-@pytest.fixture
-def context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.shutdown(context=context)
 
 
 def event_handlers(node: Node) -> int:

@@ -35,14 +35,6 @@ TOPIC = f'/rclpy_internals_test_{os.getpid()}'
 
 
 @pytest.fixture
-def context():
-    context = Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
-
-
-@pytest.fixture
 def node(context):
     node = Node('rclpy_internals_test', context=context)
     yield node
