@@ -11,8 +11,8 @@ import time
 
 import pytest
 import rclpy
-from rclpy.clock_type import ClockType
 from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -115,24 +115,20 @@ def test_the_message_lost_status_is_a_handle_with_a_total_count(node):
     events.destroy_when_not_in_use()
 
 
-def test_a_detached_time_source_leaves_the_clock_to_the_node(context):
+def test_a_detached_time_source_no_longer_takes_clock(context):
     node = Node('rclpy_internals_clock', context=context,
                 parameter_overrides=[Parameter('use_sim_time', value=True)])
     try:
-        def hears_clock() -> bool:
-            return any(s.topic_name == '/clock' for s in node.subscriptions)
-        assert hears_clock()
+        assert [s.topic_name for s in node.subscriptions] == ['/clock']
         detach_clock_topic(node)
-        assert not hears_clock()
+        assert list(node.subscriptions) == [] and node.get_clock().ros_time_is_active
         publisher = node.create_publisher(Clock, '/clock', 10)
-        message = Clock()
-        message.clock.sec = 7
-        publisher.publish(message)
-        clock = node.get_clock()
-        assert clock.ros_time_is_active and clock.now().nanoseconds == 0
-        clock.set_ros_time_override(Time(nanoseconds=1_500_000_000,
-                                         clock_type=ClockType.ROS_TIME))
-        assert clock.now().nanoseconds == 1_500_000_000
+        publisher.publish(Clock(clock=Time(seconds=7).to_msg()))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.spin_once(timeout_sec=0.2)
+        executor.shutdown()
+        assert node.get_clock().now().nanoseconds == 0
     finally:
         node.destroy_node()
 
