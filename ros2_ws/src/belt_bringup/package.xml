@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>belt_bringup</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>The simulated cell's node graph: its launch file, its ROS parameter files, and `bringup`, which starts the same processes without ros2 launch.</description>
   <maintainer email="dev@belt-assembly.invalid">Belt assembly team</maintainer>
   <license>Apache-2.0</license>

@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>belt_common</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Shared runtime code of the belt assembly nodes: Pinocchio kinematics, coal collision, rosbag2 MCAP writing, node process handling, QoS profiles, parameters and the node main loop.</description>
   <maintainer email="dev@belt-assembly.invalid">Belt assembly team</maintainer>
   <license>Apache-2.0</license>

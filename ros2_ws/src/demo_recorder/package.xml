@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>demo_recorder</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Records demonstrations as rosbag2 MCAP bags and replays them.</description>
   <maintainer email="dev@belt-assembly.invalid">Belt assembly team</maintainer>
   <license>Apache-2.0</license>
