@@ -22,10 +22,9 @@ schedule; `best_validation`, the one with the lowest mean, training stopping aft
 demonstrations never trained on.
 
 Why `final` is the default: with two validation demonstrations the lowest RMSE is a noisy
-pick among networks still trained at a high learning rate. On the default run's data the
-(d) policy kept that way seated the belt on 12 of 20 tuning truths with one training seed
-and 17-19 with three others; kept at the end of the schedule, 19 of 20 with each of four
-seeds (docs/BC_POLICY.md, "Which network is kept").
+pick among networks still trained at a high learning rate, which seated the belt less
+often than the network at the end of the schedule (docs/BC_POLICY.md, "Which network is
+kept").
 """
 
 from __future__ import annotations

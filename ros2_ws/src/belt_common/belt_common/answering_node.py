@@ -5,11 +5,11 @@ sends a participant's writers and readers on separate streams, so under load the
 request writer can be known to the server well before its reader. Fast DDS then waits
 100 ms for the match, gives up and drops the answer ("failed to send response (timeout):
 client will not receive response", a RuntimeWarning from rclpy), and the client waits for
-ever. It struck the first call to a freshly started planner and policy server in a loaded
-CI run (two graph tests, 30 s without an answer). Every node of the project derives from
-`AnsweringNode`; its services, rclpy's parameter services included, send again until the
-answer goes out or `ANSWER_PATIENCE` has passed, so one answer costs one computation. It is
-a `LeanNode` too: its endpoints come without rclpy's default QoS-event handlers.
+ever; the first call to a freshly started node is the one most at risk. Every node of the
+project derives from `AnsweringNode`; its services, rclpy's parameter services included,
+send again until the answer goes out or `ANSWER_PATIENCE` has passed, so one answer costs
+one computation. It is a `LeanNode` too: its endpoints come without rclpy's default
+QoS-event handlers.
 """
 
 from __future__ import annotations

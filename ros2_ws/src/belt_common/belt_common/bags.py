@@ -16,11 +16,11 @@ lays a bag out as Jazzy's `ros2 bag record` does with the MCAP storage plugin:
 The MCAP layer is the `mcap` library's Writer (Foxglove's reference implementation) because
 its public `flush()` ends the chunk in progress: `BagWriter.flush` lets a recorder bound
 what a crash can lose to the last flush period, and `recover_bag` rebuilds an interrupted
-file up to its last complete chunk. Its record packing (about 3.5 us a message) is the
-floor of the write path; `write_many` keeps the rest of the per-message work to a channel
-lookup, a stamp check and a count. (rosbags' Writer has no public chunk flush and stores no
-publish time or type hash; foxglove-sdk's Rust writer is faster but sets publish time = log
-time: see docs/BENCHMARKS.md.) No rclpy here: callers hand in CDR bytes, or generated
+file up to its last complete chunk. Its record packing is the floor of the write path;
+`write_many` keeps the rest of the per-message work to a channel lookup, a stamp check and
+a count. (rosbags' Writer has no public chunk flush and stores no publish time or type
+hash; foxglove-sdk's Rust writer is faster but sets publish time = log time.) No rclpy
+here: callers hand in CDR bytes, or generated
 message objects through `serialize_cdr`.
 """
 

@@ -6,12 +6,9 @@ its joint command, tool pose and correction from serialized templates; the opera
 the tool pose, the correction and the belt state so, and publishes its push and intended
 correction so (hybrid_controller's simulated_operator.py); the simulator publishes each step's
 /clock, joint state, wrenches and belt state so (sim_bridge's sim.py). rclpy's conversion
-between CDR and Python message objects (a Python object per field, each set through a
-checking property) cost the loop about 45 us per joint state, 15 us per wrench and 10 us
-per command in the running graph, a third of its cycle; reading the few numbers it needs
-with `numpy` costs a few microseconds. The tool pose and the correction go out from a
-thread beside the loop (loop_outputs.py), which two cells on two cores pay for all the
-same.
+between CDR and Python message objects builds a Python object per field, each set through
+a checking property, which at 500 Hz is a large share of a control cycle; reading the few
+numbers a node needs with `numpy` costs a few microseconds.
 
 Only what the nodes read is decoded: the header stamp, the joint names and positions of
 a `sensor_msgs/JointState`; the header and the numbers after it of a WrenchStamped, a

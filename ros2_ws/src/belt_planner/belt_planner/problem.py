@@ -3,8 +3,8 @@
 Variables: the joint configurations q_0 ... q_{T-1} (driver order), flattened. Cost:
 the joint-space path length `w sum_t |q_{t+1} - q_t|^2`, its weight w set against the
 penalty coefficients below (w = 1e4: a 1e-3 rad^2 longer path costs what a 1 cm waypoint
-miss does at the first penalty; weighting the cost up from 1 cut OSQP's iterations six-fold
-on the benchmark tasks, because the subproblems are then less like linear programmes).
+miss does at the first penalty; a cost weighted up makes the subproblems less like linear
+programmes, which OSQP solves in far fewer iterations).
 Hard: q_0 = start, joint limits (and the trust box, added by the optimiser). Penalised,
 linearised at each iterate:
 - `waypoint`, `goal`: the gripper point at its timestep equals the target (equalities);

@@ -1,10 +1,9 @@
 """What the control loop sends: the joint command in the cycle, the rest from a thread.
 
-The messages are written as CDR bytes (`belt_common.serialized`: rclpy's message
-objects were a third of the cycle). The tool pose and correction go out from a thread of
-their own (the idea of ros2_control's realtime publisher): in the running graph each
-publication cost about 80 us from a message object (about 42 us from bytes,
-bench/state_publish.py), so the loop only queues what it measured.
+The messages are written as CDR bytes (`belt_common.serialized`), cheaper than rclpy's
+message objects. The tool pose and correction go out from a thread of their own (the idea
+of ros2_control's realtime publisher), so a publication's cost never lands in the cycle:
+the loop only queues what it measured.
 """
 
 from __future__ import annotations

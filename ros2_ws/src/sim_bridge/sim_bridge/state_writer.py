@@ -1,9 +1,8 @@
 """The simulator's state of a step as the CDR bytes of its messages (pure: no node).
 
 /clock, the wrist wrench, the guidance handle's wrench, the belt state and the joint
-state, written in place into templates (`belt_common.serialized`): from rclpy's message
-objects the five publications took a quarter of the physics thread (bench/state_publish.py
-times both ways).
+state, written in place into templates (`belt_common.serialized`), which costs the
+physics thread far less than filling rclpy's message objects would.
 """
 
 from __future__ import annotations
