@@ -35,8 +35,8 @@ def test_pose_times_are_the_same_whatever_the_paths_absolute_stamp():
 
 
 def test_a_hold_time_summed_in_float_seconds_is_reached_at_its_step_in_ns():
-    """The experiment's episode of 2026-12-20 that waited 180 s for a sim that had stopped:
-    the hold time the client summed (reset + 2 s + release + settle) lies an ulp above the
+    """An experiment episode once waited 180 s for a sim that had stopped: the hold time
+    the client summed (reset + 2 s + release + settle) lies an ulp above the
     step the sim holds at, so in float seconds that step's /clock never reaches it."""
     reset_s = 122320 * 0.002                 # the sim's reset time, as its answer gives it
     hold_s = reset_s + 2.0 + 8.382 + 1.0     # as the cell schedules it

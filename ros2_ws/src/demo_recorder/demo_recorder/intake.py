@@ -1,10 +1,10 @@
 """The recorder's intake: one thread takes every recorded message out of DDS itself.
 
 Why not the executor: rclpy's executor rebuilds its wait set for every message it hands
-over (0.1-0.4 ms of Python a message), so at the experiment's thousands of messages per
-second it needed most of a core, fell behind on a loaded machine, and the subscription
-queues overflowed: DDS then replaces the oldest unread sample without telling anyone
-(docs/DEMO_RECORDER.md, "Why episodes had holes"). Here the subscriptions sit in a callback
+over, so at the experiment's thousands of messages per second it needs most of a core,
+falls behind on a loaded machine, and the subscription queues overflow: DDS then replaces
+the oldest unread sample without telling anyone (docs/DEMO_RECORDER.md, "Why no message is
+lost"). Here the subscriptions sit in a callback
 group the executor never runs, and the intake thread takes everything waiting in each of
 them every `PASS_PERIOD` (take_message, as rclpy's own wait_for_message does) and polls
 DDS's message-lost counts; the executor is left with the services and timers.

@@ -1,11 +1,11 @@
 """The control loop's sensor inputs, taken by the loop thread itself.
 
 `/joint_states`, the wrist wrench and (optionally) the guidance handle's wrench arrive at
-500 Hz. Delivered by the node's executor thread they would cost 0.2 ms of GIL each (rclpy's
-wait-set bookkeeping), which the loop thread waited for. So they are subscriptions of a
-second node, `hybrid_controller_loop`, that no executor spins: each cycle the loop takes
-the newest message of each itself, as CDR bytes (`belt_common.serialized`: rclpy's
-message objects were a third of the cycle), and reads it here (the pattern of rclpy's own
+500 Hz. Delivered by the node's executor thread they would cost the loop thread its wait for
+the GIL while rclpy's wait-set bookkeeping ran. So they are subscriptions of a second node,
+`hybrid_controller_loop`, that no executor spins: each cycle the loop takes the newest
+message of each itself, as CDR bytes (`belt_common.serialized`: rclpy's message objects
+would cost a large part of the cycle), and reads it here (the pattern of rclpy's own
 wait_for_message: `belt_common.rclpy_internals`). The values and times held here belong to
 the loop thread alone; times are on the loop's clock (s).
 """
