@@ -29,14 +29,15 @@ ENV PATH=/opt/venv/bin:$PATH \
 
 # The workspace packages: belt_description (URDF, robot and task board), belt_common (shared
 # runtime code), sim_bridge, belt_planner, hybrid_controller, demo_recorder, bc_policy,
-# belt_bringup (the cell's graph) and belt_experiment (the experiment).
+# belt_bringup (the cell's graph), belt_client (a client of a running cell) and
+# belt_experiment (the experiment).
 COPY ros2_ws/src ros2_ws/src
 COPY tests tests
 COPY pytest.ini pytest.ini
 RUN . /opt/ros/jazzy/setup.sh \
     && cd ros2_ws \
     && colcon build --packages-select belt_description belt_common sim_bridge belt_planner \
-        hybrid_controller demo_recorder bc_policy belt_bringup belt_experiment
+        hybrid_controller demo_recorder bc_policy belt_bringup belt_client belt_experiment
 
 SHELL ["/bin/bash", "-c"]
 RUN printf 'source /opt/ros/jazzy/setup.bash\nsource /workspace/ros2_ws/install/setup.bash\n' \

@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
+from belt_client.errors import CellTimeout
 from belt_experiment.cell import EpisodeSpec
 from belt_experiment.cell_pool import LocalCells, RayCells
-from belt_experiment.client import GraphError
 from belt_experiment.config import load_experiment_config
 from belt_experiment.experiment import Cells, Experiment
 from belt_experiment.run import HeldOut, Run
@@ -129,7 +129,7 @@ def test_a_cell_that_does_not_come_up_leaves_no_node_running(planned, tmp_path):
     settings = replace(planned.cell_settings(), run_dir=tmp_path,
                        timing=replace(planned.cell_settings().timing, service_timeout=0.0))
     cell = settings.make_cell(0)
-    with pytest.raises(GraphError, match='the sim and the controller in lockstep'):
+    with pytest.raises(CellTimeout, match='the sim and the controller in lockstep'):
         cell.start()
     logs = tmp_path / 'logs' / 'cell_0'
     assert {path.stem for path in logs.glob('*.log')} == {

@@ -31,9 +31,9 @@ def test_dockerfile_and_setup_install_the_same_pinned_file():
 
 def test_dockerfile_names_every_workspace_package():
     packages = workspace_packages()
-    assert packages == ['bc_policy', 'belt_bringup', 'belt_common', 'belt_description',
-                        'belt_experiment', 'belt_planner', 'demo_recorder', 'hybrid_controller',
-                        'sim_bridge']
+    assert packages == ['bc_policy', 'belt_bringup', 'belt_client', 'belt_common',
+                        'belt_description', 'belt_experiment', 'belt_planner', 'demo_recorder',
+                        'hybrid_controller', 'sim_bridge']
     build_line = DOCKERFILE[DOCKERFILE.index('colcon build'):].split('\n\n')[0]
     for package in packages:
         assert package in build_line, f'{package} missing from the colcon build'

@@ -1,7 +1,8 @@
 """The packages' dependencies point one way: what a package's code imports of the workspace is
 what its package.xml declares, and the declared graph has the layers of the README (the
 description at the bottom, the simulator depending on nothing above the shared library, the
-experiment alone depending on everything)."""
+cell's client on nothing above it either (it drives a graph started elsewhere), the experiment
+alone depending on everything)."""
 
 import ast
 import xml.etree.ElementTree as ElementTree
@@ -44,6 +45,10 @@ def test_the_layers():
     for package in nodes:
         assert declared(package) <= {'belt_description', 'belt_common'}, package
     assert declared('belt_bringup') == {'belt_description', 'belt_common'} | nodes
+    # The client connects to a running graph: it starts none (belt_bringup does) and knows
+    # the nodes by the names of their topics, services and parameters alone.
+    assert declared('belt_client') == {'belt_description', 'belt_common'}
+    assert {p for p in PACKAGES if 'belt_client' in declared(p)} == {'belt_experiment'}
     assert declared('belt_experiment') == set(PACKAGES) - {'belt_experiment'}
     # The experiment is the only package everything else leaves alone.
     assert all('belt_experiment' not in declared(p) for p in PACKAGES)

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>belt_bringup</exec_depend>
+  <exec_depend>belt_client</exec_depend>
   <exec_depend>belt_common</exec_depend>
   <exec_depend>belt_description</exec_depend>
   <exec_depend>sim_bridge</exec_depend>
@@ -15,11 +16,7 @@
   <exec_depend>belt_planner</exec_depend>
   <exec_depend>demo_recorder</exec_depend>
   <exec_depend>bc_policy</exec_depend>
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>

@@ -36,9 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
+from belt_client.timing import EpisodeTiming
 from belt_common.ray_cluster import ray_cluster
 from belt_experiment.cell import Cell, EpisodeSpec
-from belt_experiment.config import EpisodeTiming
 
 # What a worker reports: ('up', cell, text), ('episode', cell, record),
 # ('failed', cell, episode id, cause), ('done', cell, '').

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bc_policy.policy_config import PULLEYS
+from belt_client.timing import EpisodeTiming
 from belt_description.config import ConfigError, ConfigReader, load_yaml
 from belt_description.paths import share_file
 
@@ -31,14 +32,6 @@ class Seeds:
     held_out: int
     offline_paths: int
     training: int
-
-
-@dataclass(frozen=True)
-class EpisodeTiming:
-    settle_before_release: float
-    settle_after_release: float
-    wall_timeout: float
-    service_timeout: float
 
 
 TRAINING_DEMONSTRATIONS = ('successful', 'all')

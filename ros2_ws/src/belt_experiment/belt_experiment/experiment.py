@@ -48,9 +48,8 @@ import yaml
 from bc_policy.demonstrations import read_offline_paths
 from bc_policy.policy_config import load_policy_config
 from bc_policy.train import train_policy
+from belt_client.errors import CellError
 from belt_common.kinematics import Kinematics
-from belt_common.process_graph import NodeExited
-from belt_common.service_calls import ServiceCallError
 from belt_description.config import ConfigError
 from belt_description.robot import load_robot_config
 from belt_description.task_board import load_task_board
@@ -165,12 +164,11 @@ class Experiment:
 
     def _plan_offline_paths(self) -> dict:
         count = self.sizes.offline_paths
-        self.cell.reset_nominal()  # from the task's exact start
+        client = self.cell.client
+        client.reset_nominal()  # from the task's exact start
         log(f'offline_paths: planning {count} paths (/planner/generate; progress in '
             f'{self.cell.graph.log_dir / "planner.log"})')
-        client = self.cell.client
-        answer = client.trigger_json('/planner/generate',
-                                     timeout=20 * self.config.episode.service_timeout)
+        answer = client.generate_paths(timeout=20 * self.config.episode.service_timeout)
         if answer['written'] < count:
             raise StageFailed('offline_paths', f'only {answer["written"]} of {count} paths '
                               f'planned (failed: {answer["failed"]})')
@@ -178,9 +176,8 @@ class Experiment:
             f'{answer["bag"]}')
         # The band the planner kept, as the node has it (its defaults, the cell's file and
         # the identified model's): what the report judges tensions against.
-        band = client.get_parameters('planner', ['force.lower', 'force.upper'])
         return {'bag': answer['bag'], 'written': answer['written'],
-                'force_band_n': [band['force.lower'], band['force.upper']]}
+                'force_band_n': list(client.planner_force_band())}
 
     def demonstrations(self) -> dict:
         seeds = self.config.seeds
@@ -343,7 +340,7 @@ class Experiment:
             except StageFailed:
                 self.run.mark(stage.name, 'failed', time.monotonic() - started)
                 raise
-            except (NodeExited, ServiceCallError, ConfigError, IdentificationError,
+            except (CellError, ConfigError, IdentificationError,
                     SampleError, OSError, ValueError, RuntimeError, KeyError) as error:
                 self.run.mark(stage.name, 'failed', time.monotonic() - started,
                               error=str(error))

@@ -19,13 +19,15 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from bc_policy.metrics import compare
+from belt_client.graph_names import (
+    BELT_STATE_TOPIC,
+    CORRECTION_TOPIC,
+    REFERENCE_TOPIC,
+    TOOL_POSE_TOPIC,
+)
 
 # Conditions every held-out instance is run under, in the table's order.
 CONDITIONS = ('offline', 'human', 'bc_human', 'bc_virtual', 'bc_virtual_position')
-TOOL_POSE_TOPIC = '/hybrid_controller/tool_pose'
-REFERENCE_TOPIC = '/experiment/reference'
-CORRECTION_TOPIC = '/hybrid_controller/correction'
-BELT_STATE_TOPIC = '/sim/belt_state'
 WILSON_Z = 1.959964  # the normal quantile of a two-sided 95 % interval
 _typestore = get_typestore(Stores.ROS2_JAZZY)
 
