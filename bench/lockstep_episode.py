@@ -106,8 +106,10 @@ class _Client:
 
 def record_episode(out: Path, seconds: float, *, recorder: dict | None = None,
                    sim: dict | None = None, load: int = 0, wall_timeout: float = 600.0,
-                   topics: list[str] = EXPERIMENT_TOPICS) -> Episode:
-    """Run the graph, record one episode of `seconds` of sim time, stop everything."""
+                   topics: list[str] = EXPERIMENT_TOPICS,
+                   recorder_environment: dict[str, str] | None = None) -> Episode:
+    """Run the graph, record one episode of `seconds` of sim time, stop everything
+    (`recorder_environment`: variables added to the recorder's, its test hooks)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = {name: out / f'{name}.log' for name in ('sim', 'hybrid_controller', 'recorder')}
     nodes = [NodeProcess('sim_bridge', 'sim', {'time_mode': 'fast', 'with_belt': False,
@@ -117,7 +119,7 @@ def record_episode(out: Path, seconds: float, *, recorder: dict | None = None,
              NodeProcess('demo_recorder', 'recorder', {
                  'use_sim_time': True, 'output_dir': str(out / 'bags'),
                  'topics': '[' + ','.join(topics) + ']', **(recorder or {})},
-                 log_path=logs['recorder'])]
+                 log_path=logs['recorder'], environment=recorder_environment or {})]
     burners: list[subprocess.Popen] = []
     rclpy.init()
     client = None

@@ -41,7 +41,7 @@ from belt_common.joint_path import JointPath
 from belt_common.kinematics import Kinematics
 from belt_description.robot import load_robot_config
 from belt_planner.batch import generate_batch
-from belt_planner.planner_config import load_planner_config
+from belt_planner.planner_config import load_planner_params
 from sim_bridge.open_loop import STRANDS, run_joint_path, scripted_joint_path
 from sim_bridge.truth import Randomisation, nominal_truth, sample_truth
 from sim_bridge.world import SimWorld
@@ -204,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('truth seeds must stay below 1000 (the held-out seeds are reserved)')
     started = time.monotonic()
     with tempfile.TemporaryDirectory() as scratch:
-        batch = generate_batch(load_planner_config(), load_robot_config().home,
+        batch = generate_batch(load_planner_params(), load_robot_config().home,
                                Path(scratch) / 'batch', count=args.paths, seed=0,
                                workers=args.workers)
     paths = [r for r in batch.paths if r.success]

@@ -43,7 +43,7 @@ from scipy.optimize import minimize
 from belt_description.robot import load_robot_config
 from belt_planner.batch import generate_batch
 from belt_planner.offline_planner import MAX_TARGET_OFFSET, OfflinePlanner
-from belt_planner.planner_config import load_planner_config
+from belt_planner.planner_config import load_planner_params, solver_settings
 from belt_planner.problem import BeltPathProblem, PlanningError
 from belt_planner.trajopt import SequentialConvexOptimizer
 
@@ -61,10 +61,10 @@ def slsqp_solve(planner: OfflinePlanner, request) -> tuple[bool, float, int]:
     config, task, evaluator = planner.config, request.task, request.evaluator
     problem = BeltPathProblem(evaluator, config, task)
     _, seed = next(planner.seeds(request, problem))
-    evaluator.focus(seed, config.d_check + 0.1)   # the same broad phase as the SCO's
+    evaluator.focus(seed, config.collision.d_check + 0.1)   # the same broad phase as the SCO's
     # SLSQP keeps constraints hard, so the cost's weight (which balances the SCO's penalties)
     # does not move its optimum; unweighted, its convergence test suits the problem best.
-    P = problem.cost_hessian / config.length_weight
+    P = problem.cost_hessian / config.path.length_weight
     T, dof = problem.T, problem.dof
     cache: dict[bytes, dict] = {}
 
@@ -73,13 +73,14 @@ def slsqp_solve(planner: OfflinePlanner, request) -> tuple[bool, float, int]:
         if key not in cache:
             cache.clear()
             blocks = {b.kind: b for b in problem.constraints(x, True)}
-            state = evaluator.evaluate(x.reshape(T, dof), True, config.d_check)
+            state = evaluator.evaluate(x.reshape(T, dof), True, config.collision.d_check)
             # Collision: each timestep's closest pair, capped at d_check (a fixed count).
-            values, rows = np.full(T - 1, config.d_check - config.d_safe), np.zeros((T - 1, x.size))
+            clearance = config.collision.d_check - config.collision.d_safe
+            values, rows = np.full(T - 1, clearance), np.zeros((T - 1, x.size))
             for t in range(1, T):
                 if state.contacts[t]:
                     distance, gradient = min(state.contacts[t], key=lambda c: c[0])
-                    values[t - 1] = distance - config.d_safe
+                    values[t - 1] = distance - config.collision.d_safe
                     rows[t - 1, t * dof:(t + 1) * dof] = gradient
             cache[key] = {
                 'eq': np.concatenate([blocks['waypoint'].values, blocks['goal'].values]),
@@ -114,9 +115,9 @@ def sco_solve(planner: OfflinePlanner, request) -> tuple[bool, float]:
     config, task, evaluator = planner.config, request.task, request.evaluator
     problem = BeltPathProblem(evaluator, config, task)
     _, seed = next(planner.seeds(request, problem))
-    evaluator.focus(seed, config.d_check + 0.1)
+    evaluator.focus(seed, config.collision.d_check + 0.1)
     optimizer = SequentialConvexOptimizer(problem.cost_hessian, problem.lower, problem.upper,
-                                          problem.constraints, config.solver)
+                                          problem.constraints, solver_settings(config))
     result = optimizer.solve(seed.ravel())
     Q = result.x.reshape(problem.T, problem.dof)
     positions = np.array([planner.kinematics.frame_pose(q)[:3, 3] for q in Q])
@@ -136,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='batch paths run open loop on the nominal sim world (0: none)')
     args = parser.parse_args(argv)
 
-    config = load_planner_config()
+    config = load_planner_params()
     planner = OfflinePlanner(config)
     home = load_robot_config().home
     board = planner.board

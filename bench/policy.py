@@ -97,8 +97,8 @@ def main() -> int:
         rollout_steps = result.steps
 
     from belt_planner.offline_planner import OfflinePlanner
-    from belt_planner.planner_config import load_planner_config
-    planner = OfflinePlanner(load_planner_config(), kinematics, board)
+    from belt_planner.planner_config import load_planner_params
+    planner = OfflinePlanner(load_planner_params(), kinematics, board)
     plan_times = []
     for _ in range(5):
         plan = planner.plan(kinematics.config.home)

@@ -28,7 +28,7 @@ from belt_common.qos import LATCHED_QOS, STATE_PUBLISHER_QOS, STATE_SUBSCRIBER_Q
 from belt_common.service_calls import call_service, set_parameters
 from belt_description.task_board import load_task_board
 from belt_planner.offline_planner import OfflinePlanner
-from belt_planner.planner_config import load_planner_config
+from belt_planner.planner_config import load_planner_params
 
 REFERENCE_TOPIC = '/controller_test/reference'
 GRIPPER_MASS = 0.5  # kg below the wrist sensor (URDF gripper_link)
@@ -122,7 +122,7 @@ def graph(request, ros_node, tmp_path):
 @pytest.mark.graph({'time_mode': 'fast', 'lockstep_timeout': 2.0}, {'use_sim_time': True}, [])
 def test_the_tool_tracks_a_planned_path_with_no_push(graph):
     robot, logs = graph
-    planner = OfflinePlanner(load_planner_config())
+    planner = OfflinePlanner(load_planner_params())
     plan = planner.plan(planner.kinematics.config.home)
     assert plan.success
     robot.spin(1.0)
@@ -275,7 +275,7 @@ def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
         assert results[0].successful, results[0].reason
         assert wait_until(lambda: operator_inputs(ros_node) == inputs, 10.0, ros_node), \
             (enabled, operator_inputs(ros_node))
-    planner = OfflinePlanner(load_planner_config())
+    planner = OfflinePlanner(load_planner_params())
     plan = planner.plan(planner.kinematics.config.home)
     robot.spin(2.0)  # the operator has the truth
     robot.reference.publish(joint_path_to_message(plan.path, tuple(robot.names)))
@@ -296,7 +296,7 @@ def test_the_operator_corrects_the_path_by_what_it_intends(graph, ros_node):
 def test_in_fast_mode_the_controller_steps_in_lockstep_on_sim_time(ros_node, tmp_path):
     """Sim `time_mode: fast` and the controller on `use_sim_time`: one command per state; a
     trajectory stamped ahead starts at its stamp, in sim time."""
-    planner = OfflinePlanner(load_planner_config())
+    planner = OfflinePlanner(load_planner_params())
     plan = planner.plan(planner.kinematics.config.home)
     nodes = [NodeProcess('sim_bridge', 'sim', {'with_belt': False, 'time_mode': 'fast',
                                                'lockstep_timeout': 1.0},

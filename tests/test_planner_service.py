@@ -13,7 +13,7 @@ from belt_common.messages import matrix_to_pose, pose_to_matrix, time_to_nanosec
 from belt_common.process_graph import NodeProcess
 from belt_common.service_calls import call_service, set_parameters
 from belt_description.task_board import load_task_board
-from belt_planner.planner_config import load_planner_config
+from belt_planner.planner_config import load_planner_params, via_tolerance
 
 
 def plan_request(start_matrix, goal_matrix):
@@ -104,7 +104,7 @@ IMMEDIATE_MS = 250.0
 def test_every_offset_gets_a_path_through_the_via_points_or_an_immediate_named_refusal(
         ros_node, tmp_path):
     kinematics, nominal = Kinematics(), load_task_board()
-    config = load_planner_config()
+    config = load_planner_params()
     start = kinematics.frame_pose(kinematics.config.home)
     statuses: list[DiagnosticStatus] = []
     subscription = ros_node.create_subscription(
@@ -141,7 +141,7 @@ def test_every_offset_gets_a_path_through_the_via_points_or_an_immediate_named_r
             seating = np.array([[v.angle, v.radius, v.height]
                                 for v in board.seating_motion.via[:-1]])
             assert via.shape == seating.shape
-            assert np.all(np.abs(via - seating) <= config.via_tolerance.half_widths + 1e-5)
+            assert np.all(np.abs(via - seating) <= via_tolerance(config).half_widths + 1e-5)
             board_p = board.board_p_about_target(via)
             base_p = board_p @ board.base_T_board[:3, :3].T + board.base_T_board[:3, 3]
             for point in base_p:
@@ -149,8 +149,8 @@ def test_every_offset_gets_a_path_through_the_via_points_or_an_immediate_named_r
                 assert passed <= np.sqrt(3) * config.tolerances.waypoint, (offset_mm, passed)
             speed = np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.diff(stamps)
             assert speed.max() <= board.seating_motion.speed * 1.001
-            assert values['force_min_n'] >= config.force_lower - config.tolerances.force
-            assert values['force_max_n'] <= config.force_upper + config.tolerances.force
+            assert values['force_min_n'] >= config.force.lower - config.tolerances.force
+            assert values['force_max_n'] <= config.force.upper + config.tolerances.force
             outcomes.append('planned')
         assert planner.running()
         # Both kinds were asked, and the node answered every request after a refusal.

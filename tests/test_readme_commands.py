@@ -15,10 +15,9 @@ from conftest import wait_until
 from sensor_msgs.msg import JointState
 
 from belt_common.bags import BagWriter, serialize_cdr
+from belt_common.parameter_schema import read_parameter_file
 from belt_common.process_graph import NodeProcess
 from belt_common.service_calls import get_parameters
-from belt_description.config import read_parameter_file
-from belt_description.paths import share_file
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMAND = re.compile(r'^(ros2_ws/install/(\w+)/lib/\2/(\w+))(.*?)(?:\s+#.*)?$')
@@ -165,22 +164,13 @@ def test_an_undeclared_parameter_file_entry_is_one_warning(ros_node, tmp_path):
 
 
 def test_every_installed_parameter_file_is_what_its_node_declares():
-    from bc_policy.policy_server import SETTINGS as POLICY_SERVER
-    from belt_description.config import read_node_settings
-    from belt_planner.planner_config import SETTINGS as PLANNER
-    from demo_recorder.player import SETTINGS as PLAYER
-    from demo_recorder.recorder import SETTINGS as RECORDER
-    from hybrid_controller.controller_config import SETTINGS as CONTROLLER
-    from hybrid_controller.operator_config import SETTINGS as OPERATOR
-    from hybrid_controller.teleop import SETTINGS as TELEOP
-    from sim_bridge.sim_config import SETTINGS as SIM
-    files = {('sim_bridge', 'sim'): SIM, ('hybrid_controller', 'hybrid_controller'): CONTROLLER,
-             ('hybrid_controller', 'simulated_operator'): OPERATOR,
-             ('hybrid_controller', 'teleop'): TELEOP,
-             ('belt_planner', 'planner'): PLANNER, ('demo_recorder', 'recorder'): RECORDER,
-             ('demo_recorder', 'player'): PLAYER, ('bc_policy', 'policy_server'): POLICY_SERVER}
-    for (package, node), settings in files.items():
-        values = read_node_settings(share_file('config', f'{node}.yaml', package=package),
-                                    node, settings)  # every setting, nothing else, in range
-        assert set(values) == set(settings)
-        assert all(setting.description for setting in settings.values()), node
+    from belt_common.parameter_schema import defaults_file, installed_schemas
+    schemas = installed_schemas()
+    assert {'sim', 'hybrid_controller', 'simulated_operator', 'teleop', 'planner', 'recorder',
+            'player', 'policy_server'} <= set(schemas)
+    for node, schema in schemas.items():
+        given = read_parameter_file(defaults_file(schema.package, node), node)
+        # Every parameter, nothing else, each the schema's default.
+        assert schema.params(given).flat() == schema.params().flat(), node
+        assert set(given) == set(schema.parameters), node
+        assert all(spec.description for spec in schema.parameters.values()), node

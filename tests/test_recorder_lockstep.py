@@ -3,8 +3,8 @@ a replay at the recorded pace, a real-time loss reported.
 
 The sim (fast mode), the controller (use_sim_time, in lockstep with it) and the recorder
 run as their own processes (bench/lockstep_episode.py). The recorder is loaded on purpose:
-its writer thread stalls for a second before every flush (the TEST ONLY parameter
-`test.writer_stall`, a slow disk) and only 300 messages may wait for it (`max_queued`), so
+its writer thread stalls for a second before every flush (the recorder's test hook
+WRITER_STALL_VARIABLE, a slow disk) and only 300 messages may wait for it (`max_queued`), so
 the recorder cannot keep up and must hold the lockstep back. Bags are read back with
 rosbags and with the mcap library.
 """
@@ -29,12 +29,14 @@ from std_srvs.srv import Trigger
 
 from belt_common.messages import message_class
 from belt_common.process_graph import NodeProcess, executable_path
+from demo_recorder.recorder import WRITER_STALL_VARIABLE
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
 from lockstep_episode import STEP_NS, bag_steps, record_episode  # noqa: E402
 
 SECONDS = 6.0  # sim time recorded
-LOADED = {'test.writer_stall': 1.0, 'max_queued': 300}
+LOADED = {'max_queued': 300}
+STALLED = {WRITER_STALL_VARIABLE: '1.0'}  # s before each flush
 RELIABLE_DEEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                            reliability=ReliabilityPolicy.RELIABLE)
 
@@ -43,6 +45,7 @@ RELIABLE_DEEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
 def episode(tmp_path_factory):
     """One episode of the lockstep cell with the recorder's writer stalling."""
     return record_episode(tmp_path_factory.mktemp('lockstep'), SECONDS, recorder=LOADED,
+                          recorder_environment=STALLED,
                           wall_timeout=300.0)
 
 
@@ -156,8 +159,8 @@ def test_in_real_time_a_loss_is_counted_and_reported_never_silent(tmp_path):
                       log_path=tmp_path / 'sim.log').start()
     recorder = NodeProcess('demo_recorder', 'recorder', {
         'output_dir': str(tmp_path / 'bags'), 'topics': '[/joint_states,/clock]',
-        'queue_depth': 200, 'max_queued': 100, 'test.writer_stall': 2.0},
-        log_path=tmp_path / 'recorder.log').start()
+        'queue_depth': 200, 'max_queued': 100},
+        log_path=tmp_path / 'recorder.log', environment={WRITER_STALL_VARIABLE: '2.0'}).start()
     rclpy.init()
     node = rclpy.create_node('loss_observer')
     statuses, seen = [], {}  # seen: DDS sequence number -> stamp, as a second subscriber got

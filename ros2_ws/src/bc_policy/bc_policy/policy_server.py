@@ -47,16 +47,8 @@ from belt_common.parameters import NodeParameters
 from belt_common.path_checks import PathBounds, check_path
 from belt_common.plan_requests import start_configuration, target_pulley_position
 from belt_common.qos import LATCHED_QOS
-from belt_description.config import Setting
 from belt_description.task_board import load_task_board
 
-SETTINGS = {'policy_path': Setting('str', description='policy checkpoint (.safetensors from '
-                                  '`train`); empty: serve no policy', read_only=True,
-                                  may_be_empty=True),
-            'verify.clearance': Setting('float', 0.0, 0.05, 'm a served path keeps the robot '
-                                        'from the board and pulleys at every pose'),
-            'verify.max_tilt': Setting('float', 0.0, 1.57, 'rad a served path may tilt the '
-                                       'tool from straight down')}
 # Of the checks' bounds, as the planner's tolerances.
 TILT_TOLERANCE = 0.005       # of the tilt's sine
 CLEARANCE_TOLERANCE = 0.0005  # m
@@ -66,9 +58,8 @@ class PolicyServerNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__('policy_server')
-        self.parameters = NodeParameters(self, 'bc_policy', 'policy_server', SETTINGS,
-                                         lambda values: dict(values))
-        policy_path = self.parameters.config['policy_path']
+        self.parameters = NodeParameters(self, 'bc_policy', 'policy_server')
+        policy_path = self.parameters.config.policy_path
         # Inference is a batch of one; more threads only contend with the other nodes.
         torch.set_num_threads(1)
         self.policy = Policy.load(policy_path) if policy_path else None  # CheckpointError
@@ -133,8 +124,8 @@ class PolicyServerNode(AnsweringNode):
         board = board.with_target_offset(offset) if np.any(np.abs(offset) > 1e-9) else board
         bounds = PathBounds(velocity_scale=self.policy.config.rollout.joint_velocity_scale,
                             speed=board.seating_motion.speed,
-                            max_tilt=config['verify.max_tilt'],
-                            clearance=config['verify.clearance'],
+                            max_tilt=config.verify.max_tilt,
+                            clearance=config.verify.clearance,
                             tilt_tolerance=TILT_TOLERANCE,
                             clearance_tolerance=CLEARANCE_TOLERANCE)
         check = check_path(joint_path, self.kinematics,

@@ -8,18 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from bc_policy.policy_server import SETTINGS as POLICY_SERVER
 from belt_bringup.cell_graph import CELL_NODES, cell_nodes, cell_parameter_file
-from belt_description.config import ConfigError, check_setting, read_parameter_file
+from belt_common.parameter_schema import installed_schemas, read_parameter_file
+from belt_description.config import ConfigError
 from belt_description.paths import share_file
-from belt_planner.planner_config import SETTINGS as PLANNER
-from demo_recorder.recorder import SETTINGS as RECORDER
-from hybrid_controller.controller_config import SETTINGS as CONTROLLER
-from hybrid_controller.operator_config import SETTINGS as OPERATOR
-from sim_bridge.sim_config import SETTINGS as SIM
-
-NODE_SETTINGS = {'sim': SIM, 'hybrid_controller': CONTROLLER, 'simulated_operator': OPERATOR,
-                 'recorder': RECORDER, 'planner': PLANNER, 'policy_server': POLICY_SERVER}
 
 
 def _launch_nodes(launch_file: Path, output_dir: Path) -> list[dict]:
@@ -95,13 +87,13 @@ def test_launch_file_starts_what_bringup_starts(tmp_path):
 @pytest.mark.parametrize('node', list(CELL_NODES))
 def test_every_cell_parameter_is_declared_by_its_node_and_in_range(node):
     given = read_parameter_file(cell_parameter_file(), node)
-    settings = NODE_SETTINGS[node]
+    schema = installed_schemas()[node]
     for name, value in given.items():
         if name == 'use_sim_time':
             assert value is True  # nodes that keep time in the lockstep
             continue
-        assert name in settings, f'{node}: {name} is not a parameter of the node'
-        check_setting(cell_parameter_file(), name, settings[name], value)
+        assert name in schema.parameters, f'{node}: {name} is not a parameter of the node'
+        schema.parameters[name].check(value, cell_parameter_file())
     # The fast lockstep: the sim runs it, and everything that keeps time follows sim time.
     if node == 'sim':
         assert given['time_mode'] == 'fast' and 'use_sim_time' not in given

@@ -67,6 +67,7 @@ class NodeProcess:
     log_path: Path | None = None
     parameter_files: tuple[Path, ...] = ()
     process: subprocess.Popen | None = None
+    environment: dict[str, str] = field(default_factory=dict)  # added to this process's
 
     def start(self) -> NodeProcess:
         command = [str(executable_path(self.package, self.executable)),
@@ -74,6 +75,7 @@ class NodeProcess:
         # Appended: a rerun of the same graph (a resumed experiment) keeps the earlier logs.
         output = open(self.log_path, 'a') if self.log_path else subprocess.DEVNULL
         self.process = subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT,
+                                        env={**os.environ, **self.environment},
                                         start_new_session=True)
         return self
 

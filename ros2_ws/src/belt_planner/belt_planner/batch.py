@@ -34,11 +34,11 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from belt_common.bags import BagWriter, qos_profiles_yaml, serialize_cdr
 from belt_common.joint_path import JointPath
 from belt_common.messages import joint_path_to_message, path_message, time_message
+from belt_common.parameter_schema import Params
 from belt_common.qos import LATCHED_QOS
 from belt_common.ray_cluster import ray_cluster
 from belt_description.robot import load_robot_config
 from belt_planner.offline_planner import OfflinePlanner
-from belt_planner.planner_config import PlannerConfig
 from belt_planner.problem import PlanningError
 
 TOPICS = {'/offline/trajectory': 'trajectory_msgs/msg/JointTrajectory',
@@ -77,7 +77,7 @@ BATCH_QOS = qos_profiles_yaml([LATCHED_QOS])
 _worker: BatchWorker | None = None  # a pool process's planner
 
 
-def _init_worker(config: PlannerConfig, q_start: np.ndarray) -> None:
+def _init_worker(config: Params, q_start: np.ndarray) -> None:
     global _worker
     _worker = BatchWorker(config, q_start)
 
@@ -104,7 +104,7 @@ class BatchWorker:
     """A planner of a batch's paths from one start: in this process, in a pool process or
     in a Ray actor (made remote by `generate_batch`)."""
 
-    def __init__(self, config: PlannerConfig, q_start: np.ndarray) -> None:
+    def __init__(self, config: Params, q_start: np.ndarray) -> None:
         self.planner, self.q_start = OfflinePlanner(config), q_start
 
     def plan(self, seed: int, index: int) -> PathResult:
@@ -118,7 +118,7 @@ def forces_message(forces: np.ndarray) -> Float64MultiArray:
     return message
 
 
-def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | str, *,
+def generate_batch(config: Params, q_start: np.ndarray, output: Path | str, *,
                    count: int | None = None, seed: int | None = None,
                    workers: int | None = None, ray_address: str | None = None,
                    progress: Callable[[int, int, int], None] | None = None) -> BatchSummary:
@@ -139,8 +139,8 @@ def generate_batch(config: PlannerConfig, q_start: np.ndarray, output: Path | st
     metadata = {'generator': 'belt_planner.batch', 'seed': str(seed), 'requested': str(count),
                 'first_stamp_ns': str(base_ns),
                 'planner_settings': json.dumps({
-                    'timesteps': config.timesteps,
-                    'force_band_n': [config.force_lower, config.force_upper],
+                    'timesteps': config.path.timesteps,
+                    'force_band_n': [config.force.lower, config.force.upper],
                     'hunt_crossley': [config.hunt_crossley.k, config.hunt_crossley.beta,
                                       config.hunt_crossley.lam]})}
     failures: dict[int, str] = {}

@@ -21,7 +21,7 @@ from belt_common.bags import BagError
 from belt_description.config import ConfigError
 from belt_description.robot import load_robot_config
 from belt_planner.batch import generate_batch
-from belt_planner.planner_config import load_planner_config
+from belt_planner.planner_config import load_planner_params
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--output', required=True, help='bag directory to create')
     args = parser.parse_args(argv)
     try:
-        config = load_planner_config(args.config)
+        config = load_planner_params(args.config)
         q_start = np.array(args.start) if args.start else load_robot_config().home
         with tqdm(total=args.count or config.batch.count, unit='path',
                   desc='offline paths') as bar:

@@ -34,9 +34,10 @@ import numpy as np
 from belt_common.collision import build_collision_model
 from belt_common.joint_path import JointPath
 from belt_common.kinematics import IkOptions, Kinematics
+from belt_common.parameter_schema import Params
 from belt_description.task_board import TaskBoard, load_task_board
 from belt_planner.belt_model import BeltModel
-from belt_planner.planner_config import PlannerConfig
+from belt_planner.planner_config import hunt_crossley, solver_settings, via_tolerance
 from belt_planner.problem import BeltPathProblem, BeltTask, PathEvaluator, PlanningError
 from belt_planner.seating_waypoints import (
     SeatingCurve,
@@ -131,7 +132,7 @@ class OfflinePlanner:
     """Plans gripper paths through the seating via points of the target pulley, for one
     robot and board."""
 
-    def __init__(self, config: PlannerConfig, kinematics: Kinematics | None = None,
+    def __init__(self, config: Params, kinematics: Kinematics | None = None,
                  board: TaskBoard | None = None) -> None:
         self.config = config
         self.kinematics = kinematics or Kinematics()
@@ -183,11 +184,11 @@ class OfflinePlanner:
     def band_violation(self, force: np.ndarray) -> np.ndarray:
         """How far each force lies outside [force.lower, force.upper] (N, 0 inside)."""
         config = self.config
-        return np.maximum(np.maximum(config.force_lower - force, force - config.force_upper),
+        return np.maximum(np.maximum(config.force.lower - force, force - config.force.upper),
                           0.0)
 
     def band_text(self) -> str:
-        return f'the force band [{self.config.force_lower:g}, {self.config.force_upper:g}] N'
+        return f'the force band [{self.config.force.lower:g}, {self.config.force.upper:g}] N'
 
     def check_start_configuration(self, q_start: np.ndarray) -> np.ndarray:
         try:
@@ -202,18 +203,18 @@ class OfflinePlanner:
 
     def check_goal_force(self, board: TaskBoard, belt: BeltModel, offset: np.ndarray) -> None:
         elongation = float(belt.state(board.base_p_goal).elongation[0])
-        force = float(self.config.hunt_crossley.force(elongation))
+        force = float(hunt_crossley(self.config).force(elongation))
         if self.band_violation(np.array([force]))[0] <= 0.0:
             return
         where = (f'target pulley {offset[0] * 1000:+.1f}, {offset[1] * 1000:+.1f} mm (board '
                  f'x, y) from the board\'s: the belt held at the goal')
-        if force > self.config.force_upper:
+        if force > self.config.force.upper:
             held = f'would pull {force:.1f} N (elongation {elongation * 1000:.1f} mm)'
-            limit = f'above force.upper {self.config.force_upper:g} N'
+            limit = f'above force.upper {self.config.force.upper:g} N'
         else:
             held = (f'would pull {force:.2f} N (elongation {elongation * 1000:.1f} mm'
                     + (', slack)' if elongation <= 0.0 else ')'))
-            limit = f'below force.lower {self.config.force_lower:g} N'
+            limit = f'below force.lower {self.config.force.lower:g} N'
         raise PlanningError(f'{where} {held}, {limit}: no path can end there in the band',
                             'goal_force')
 
@@ -224,10 +225,10 @@ class OfflinePlanner:
             raise PlanningError(f'start configuration is in collision ({state.closest_pair[0]}, '
                                 f'{state.min_distance[0] * 1000:.1f} mm)', 'start_collision')
         elongation = belt.state(state.positions).elongation[0]
-        force = float(self.config.hunt_crossley.force(elongation))
+        force = float(hunt_crossley(self.config).force(elongation))
         config = self.config
-        if not (config.force_lower - config.tolerances.force <= force
-                <= config.force_upper + config.tolerances.force):
+        if not (config.force.lower - config.tolerances.force <= force
+                <= config.force.upper + config.tolerances.force):
             raise PlanningError(f'belt force at the start is {force:.2f} N (elongation '
                                 f'{elongation * 1000:.2f} mm), outside {self.band_text()}: '
                                 f'the gripper must start holding the belt in tension',
@@ -249,10 +250,10 @@ class OfflinePlanner:
         if not result.success:
             return None, f'out of reach with the tool as at the start ({result.message})'
         state = evaluator.evaluate(result.q[None, :], False, 0.0)
-        if state.min_distance[0] < self.config.d_safe:
+        if state.min_distance[0] < self.config.collision.d_safe:
             return None, (f'puts the robot {state.min_distance[0] * 1000:.1f} mm from the '
                           f'board ({state.closest_pair[0]}), inside collision.d_safe '
-                          f'{self.config.d_safe * 1000:g} mm')
+                          f'{self.config.collision.d_safe * 1000:g} mm')
         return result.q, ''
 
     def waypoint_candidates(self, index: int, nominal: np.ndarray, candidates: np.ndarray,
@@ -304,13 +305,13 @@ class OfflinePlanner:
         belt = BeltModel(board)
         self.check_goal_force(board, belt, offset)
         via = seating_via(board)
-        tolerance = self.config.via_tolerance
+        tolerance = via_tolerance(self.config)
         candidates = [grid_candidates(nominal, tolerance) if rng is None
                       else random_candidates(nominal, tolerance, rng, RANDOM_CANDIDATES)
                       for nominal in via[:-1]]
         # One call of the belt model for every candidate of every waypoint.
         board_p = board.board_p_about_target(np.vstack(candidates))
-        force = self.config.hunt_crossley.force(belt.state(self.to_base(board, board_p))
+        force = hunt_crossley(self.config).force(belt.state(self.to_base(board, board_p))
                                                 .elongation)
         ends = np.cumsum([len(c) for c in candidates])[:-1]
         usable = [self.waypoint_candidates(index, nominal, points, board_points, forces, board)
@@ -341,7 +342,7 @@ class OfflinePlanner:
                          @ board.base_T_board[:3, :3])
         curve = SeatingCurve(board, board_p_start, knots)
         try:
-            steps = curve.timesteps(self.config.timesteps)
+            steps = curve.timesteps(self.config.path.timesteps)
         except ValueError as error:
             raise PlanningError(f'path.timesteps: {error}') from None
         base_points = self.to_base(board, curve.board_points)
@@ -379,8 +380,8 @@ class OfflinePlanner:
                   base_p_gripper: np.ndarray | None = None) -> JointPath:
         """Uniform timestep: the nominal duration, or longer if a joint would be too fast
         or the gripper faster than `speed` (m/s, the task's)."""
-        limits = self.kinematics.config.urdf_limits.velocity * self.config.velocity_scale
-        step = self.config.nominal_duration / (len(Q) - 1)
+        limits = self.kinematics.config.urdf_limits.velocity * self.config.path.velocity_scale
+        step = self.config.path.nominal_duration / (len(Q) - 1)
         step = max(step, float(np.max(np.abs(np.diff(Q, axis=0)) / limits)))
         if speed is not None and base_p_gripper is not None:
             step = max(step, float(np.max(np.linalg.norm(np.diff(base_p_gripper, axis=0),
@@ -395,10 +396,10 @@ class OfflinePlanner:
         task, config = request.task, self.config
         problem = BeltPathProblem(request.evaluator, config, task)
         optimizer = SequentialConvexOptimizer(problem.cost_hessian, problem.lower, problem.upper,
-                                              problem.constraints, config.solver)
+                                              problem.constraints, solver_settings(config))
         attempts: list[Attempt] = []
         for name, seed in self.seeds(request, problem):
-            request.evaluator.focus(seed, config.d_check + FOCUS_MARGIN)
+            request.evaluator.focus(seed, config.collision.d_check + FOCUS_MARGIN)
             result = optimizer.solve(seed.ravel())
             Q = result.x.reshape(problem.T, problem.dof)
             positions = np.array([self.kinematics.frame_pose(q)[:3, 3] for q in Q])

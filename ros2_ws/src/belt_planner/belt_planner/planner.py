@@ -17,8 +17,8 @@ timestep), with its diagnostics on /diagnostics.
 configuration (or home, `batch.start`) into a new bag under `batch.output_dir`, in worker
 processes, while `~/plan` keeps answering.
 
-Parameters: every setting of belt_planner/planner_config.py, with its range and description;
-defaults in the installed parameter file config/planner.yaml.
+Parameters: every one of the node's schema, parameters/planner.yaml (docs/PARAMETERS.md),
+with its range and description; the installed config/planner.yaml holds the defaults.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ from belt_common.qos import LATCHED_QOS
 from belt_description.config import ConfigError
 from belt_planner.batch import forces_message, generate_batch
 from belt_planner.offline_planner import OfflinePlanner
-from belt_planner.planner_config import NODE, PACKAGE, SETTINGS, build_config
+from belt_planner.planner_config import NODE, PACKAGE, checked
 from belt_planner.problem import PlanningError
 
 
@@ -62,8 +62,7 @@ class PlannerNode(AnsweringNode):
         super().__init__(NODE)
         # A change of a parameter takes effect with the next request, which reads the
         # configuration once, at its start.
-        self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS,
-                                         lambda values: build_config(values, 'planner parameters'))
+        self.parameters = NodeParameters(self, PACKAGE, NODE, checked)
         self.planner = OfflinePlanner(self.parameters.config)  # refuses inconsistent settings
         self.robot = self.planner.kinematics.config
         self._batch_lock = threading.Lock()
@@ -83,7 +82,7 @@ class PlannerNode(AnsweringNode):
         config = self.planner.config
         self.get_logger().info(f'ready: {len(self.planner.board.seating_motion.via) - 1} '
                                f'waypoints (the seating via points), force band '
-                               f'[{config.force_lower}, {config.force_upper}] N')
+                               f'[{config.force.lower}, {config.force.upper}] N')
 
     def _on_plan(self, request: GetPlan.Request, response: GetPlan.Response):
         started = time.perf_counter()

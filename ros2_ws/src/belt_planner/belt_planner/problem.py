@@ -31,9 +31,10 @@ import pinocchio as pin
 import scipy.sparse as sp
 
 from belt_common.kinematics import Kinematics
+from belt_common.parameter_schema import Params
 from belt_description.task_board import TaskBoard
 from belt_planner.belt_model import BeltModel
-from belt_planner.planner_config import PlannerConfig
+from belt_planner.planner_config import hunt_crossley
 from belt_planner.trajopt import ConstraintBlock
 
 # Penalty weight per natural unit: 1 cm of position, 0.1 of tilt sine, 1 cm of clearance
@@ -182,22 +183,23 @@ def path_length_hessian(timesteps: int, dof: int, weight: float = 1.0) -> sp.csc
 class BeltPathProblem:
     """Cost, bounds and constraint callback for the SCO, for one BeltTask."""
 
-    def __init__(self, evaluator: PathEvaluator, config: PlannerConfig, task: BeltTask) -> None:
+    def __init__(self, evaluator: PathEvaluator, config: Params, task: BeltTask) -> None:
         self.evaluator = evaluator
         evaluator.reset()
         self.config = config
+        self.hunt_crossley = hunt_crossley(config)  # the belt force law, built once
         self.task = task
         self.belt = BeltModel(task.board)
         kinematics = evaluator.kinematics
-        self.T, self.dof = config.timesteps, kinematics.dof
+        self.T, self.dof = config.path.timesteps, kinematics.dof
         self.lower = np.tile(kinematics.lower, self.T)
         self.upper = np.tile(kinematics.upper, self.T)
         self.lower[:self.dof] = self.upper[:self.dof] = task.q_start
-        self.cost_hessian = path_length_hessian(self.T, self.dof, config.length_weight)
-        self.dt = config.nominal_duration / (self.T - 1)
+        self.cost_hessian = path_length_hessian(self.T, self.dof, config.path.length_weight)
+        self.dt = config.path.nominal_duration / (self.T - 1)
         self.board_R_base = task.board.base_T_board[:3, :3].T
-        self.lower_band_elongation = config.hunt_crossley.elongation_for_force(
-            max(config.force_lower, 1e-3))
+        self.lower_band_elongation = self.hunt_crossley.elongation_for_force(
+            max(config.force.lower, 1e-3))
 
     def columns(self, t: int) -> np.ndarray:
         return np.arange(t * self.dof, (t + 1) * self.dof)
@@ -206,12 +208,12 @@ class BeltPathProblem:
         belt = self.belt.state(state.positions)
         rate = np.zeros(self.T)
         rate[1:] = np.diff(belt.elongation) / dt
-        return self.config.hunt_crossley.force(belt.elongation, rate), rate, belt
+        return self.hunt_crossley.force(belt.elongation, rate), rate, belt
 
     def constraints(self, x: np.ndarray, jacobians: bool) -> list[ConstraintBlock]:
         Q = x.reshape(self.T, self.dof)
         config, task = self.config, self.task
-        state = self.evaluator.evaluate(Q, jacobians, config.d_check)
+        state = self.evaluator.evaluate(Q, jacobians, config.collision.d_check)
         n = len(x)
         blocks = []
 
@@ -245,7 +247,7 @@ class BeltPathProblem:
         blocks.append(block('goal', True, point_rows(self.T - 1, task.base_p_goal),
                             config.tolerances.goal))
 
-        limit = np.sin(config.max_tilt)
+        limit = np.sin(config.orientation.max_tilt)
         board_z = state.z_axes @ self.board_R_base.T
         tilt_rows = []
         for t in range(1, self.T):
@@ -256,12 +258,12 @@ class BeltPathProblem:
                                       {t: sign * gradient} if jacobians else {}))
         blocks.append(block('orientation', False, tilt_rows, config.tolerances.tilt))
 
-        collision_rows = [(config.d_safe - distance, {t: -gradient} if jacobians else {})
+        collision_rows = [(config.collision.d_safe - distance, {t: -gradient} if jacobians else {})
                           for t in range(1, self.T) for distance, gradient in state.contacts[t]]
         blocks.append(block('collision', False, collision_rows, config.tolerances.collision))
 
         force, rate, belt = self.forces(state, self.dt)
-        hc = config.hunt_crossley
+        hc = self.hunt_crossley
         slope_d, slope_rate = hc.force_derivatives(belt.elongation, rate)
         d_low = self.lower_band_elongation
         below = belt.elongation < d_low
@@ -280,8 +282,8 @@ class BeltPathProblem:
                 upper_parts = {t: current, t - 1: previous}
                 lower_parts = ({t: -low_slope * length_jacobian[t]} if below[t]
                                else {t: -current, t - 1: -previous})
-            force_rows.append((force[t] - config.force_upper, upper_parts))
-            force_rows.append((config.force_lower - extended[t], lower_parts))
+            force_rows.append((force[t] - config.force.upper, upper_parts))
+            force_rows.append((config.force.lower - extended[t], lower_parts))
         blocks.append(block('force', False, force_rows, config.tolerances.force))
         return blocks
 

@@ -16,10 +16,11 @@ import pinocchio as pin
 
 from belt_common.joint_path import JointPath
 from belt_common.kinematics import Kinematics
+from belt_common.parameter_schema import Params
 from belt_common.path_checks import PathBounds, PathCheck, check_path, gripper_poses, worst
 from belt_description.task_board import TaskBoard
 from belt_planner.belt_model import BeltModel
-from belt_planner.planner_config import PlannerConfig
+from belt_planner.planner_config import hunt_crossley, via_tolerance
 from belt_planner.problem import BeltTask
 
 
@@ -29,7 +30,7 @@ class Verification(PathCheck):
 
 
 def verify_path(path: JointPath, task: BeltTask, kinematics: Kinematics,
-                collision_model: pin.GeometryModel, belt: BeltModel, config: PlannerConfig,
+                collision_model: pin.GeometryModel, belt: BeltModel, config: Params,
                 subdivisions: int = 4) -> Verification:
     """Worst violation of each constraint kind along `path` (timesteps = plan timesteps):
     what every path must keep (belt_common.path_checks: joint limits and velocities, the
@@ -40,8 +41,8 @@ def verify_path(path: JointPath, task: BeltTask, kinematics: Kinematics,
     belt force along the path's actual timing.
     """
     board, tol = task.board, config.tolerances
-    bounds = PathBounds(velocity_scale=config.velocity_scale, speed=board.seating_motion.speed,
-                        max_tilt=config.max_tilt, clearance=config.d_safe,
+    bounds = PathBounds(velocity_scale=config.path.velocity_scale, speed=board.seating_motion.speed,
+                        max_tilt=config.orientation.max_tilt, clearance=config.collision.d_safe,
                         tilt_tolerance=tol.tilt, clearance_tolerance=tol.collision)
     common = check_path(path, kinematics, collision_model, board.base_T_board[:3, :3], bounds,
                         subdivisions)
@@ -49,7 +50,7 @@ def verify_path(path: JointPath, task: BeltTask, kinematics: Kinematics,
     elongation = belt.state(positions).elongation
     rate = np.zeros(len(positions))
     rate[1:] = np.diff(elongation) / np.diff(path.times)
-    forces = config.hunt_crossley.force(elongation, rate)
+    forces = hunt_crossley(config).force(elongation, rate)
     steps = [t for t, _ in task.waypoints]
     waypoint_misses = np.array([np.linalg.norm(positions[t] - target)
                                 for t, target in task.waypoints])
@@ -66,7 +67,7 @@ def verify_path(path: JointPath, task: BeltTask, kinematics: Kinematics,
         where['via_box'] = steps[index]
     violations['goal'] = float(np.linalg.norm(positions[-1] - task.base_p_goal))
     violations['force'], where['force'] = worst(
-        np.maximum(forces[1:] - config.force_upper, config.force_lower - forces[1:]), 1)
+        np.maximum(forces[1:] - config.force.upper, config.force.lower - forces[1:]), 1)
     # Waypoint and goal errors are checked as distances, the optimiser's per axis: allow
     # the diagonal of its tolerance box.
     tolerances = {**common.tolerances, 'start': 1e-9,
@@ -78,7 +79,7 @@ def verify_path(path: JointPath, task: BeltTask, kinematics: Kinematics,
 
 
 def _via_box_excess(board: TaskBoard, base_points: np.ndarray,
-                    config: PlannerConfig) -> np.ndarray:
+                    config: Params) -> np.ndarray:
     """How far (m) each gripper point lies outside the tolerance box of its seating via
     point (the box grown by the waypoint tolerance), computed from the board alone."""
     via = np.array([[v.angle, v.radius, v.height] for v in board.seating_motion.via[:-1]])
@@ -94,7 +95,7 @@ def _via_box_excess(board: TaskBoard, base_points: np.ndarray,
     angle_error = np.abs(np.angle(np.exp(1j * (angle - via[:, 0]))))
     radius = np.linalg.norm(offset, axis=1)
     # The box grown by how far a path may miss a waypoint (the waypoint check's distance).
-    box, reach = config.via_tolerance, np.sqrt(3.0) * config.tolerances.waypoint
+    box, reach = via_tolerance(config), np.sqrt(3.0) * config.tolerances.waypoint
     return np.max(np.column_stack([
         (angle_error - box.angle) * radius - reach,
         np.abs(radius - via[:, 1]) - box.radius - reach,

@@ -1,33 +1,33 @@
-# Node `planner` (belt_planner): the offline path optimiser. A standard ROS 2 parameter file:
-# every entry is a parameter of the node with its dotted name (`force.upper`), declared
-# with the range and description in belt_planner/planner_config.py. These are the
-# defaults; `--ros-args --params-file FILE` and `-p force.upper:=30.0` override them.
+# Generated from ros2_ws/src/belt_planner/parameters/planner.yaml
+# by `python -m belt_common.parameter_schema --write`: do not edit.
+# The defaults of node `planner`, for `--ros-args --params-file FILE`;
+# every parameter's type, range and description: docs/PARAMETERS.md.
 planner:
   ros__parameters:
     path:
-      timesteps: 50            # joint configurations per path (T), start included
-      nominal_duration: 8.0    # s, the path's duration unless the velocity limit needs longer
-      velocity_scale: 0.3      # fraction of the joint velocity limits a path may use
-      length_weight: 10000.0   # cost = weight * sum of squared joint steps (see problem.py)
-    force:                     # belt force band kept along the whole path (N)
+      timesteps: 50
+      nominal_duration: 8.0
+      velocity_scale: 0.3
+      length_weight: 10000.0
+    force:
       lower: 1.0
       upper: 35.0
-    hunt_crossley:             # F = k d^beta + lam d^beta d_dot; `identify` writes this section
-      k: 1500.0                # N/m^beta
+    hunt_crossley:
+      k: 1500.0
       beta: 1.0
-      lam: 0.0                 # N s/m^(beta+1)
+      lam: 0.0
     collision:
-      d_safe: 0.003            # m, clearance kept between robot and board
-      d_check: 0.03            # m, pairs closer than this enter the subproblem
+      d_safe: 0.003
+      d_check: 0.03
     orientation:
-      max_tilt: 0.1745         # rad, largest angle between the tool z axis and straight down
-    tolerances:                # a path is returned only if every constraint holds this well
-      waypoint: 0.002          # m
-      goal: 0.001              # m
-      force: 0.2               # N
-      collision: 0.0005        # m
-      tilt: 0.005              # of the tilt constraint's sine
-    solver:                    # trajopt_sco defaults (DESIGN.md)
+      max_tilt: 0.1745
+    tolerances:
+      waypoint: 0.002
+      goal: 0.001
+      force: 0.2
+      collision: 0.0005
+      tilt: 0.005
+    solver:
       trust_box: 0.1
       min_trust_box: 0.0001
       improve_ratio: 0.25
@@ -38,19 +38,13 @@ planner:
       max_penalty_increases: 5
       max_iterations: 50
       min_approx_improve: 0.0001
-    # The waypoints are the task's seating via points (task_board.yaml, task.seating_motion,
-    # read through TaskBoard): about the target pulley, so they move with it. Each may lie in
-    # a box of these half-widths about its via point; a batch path draws it there (the
-    # "various waypoints"), a plan takes the nearest point of the box the belt model passes
-    # in the force band. The last via point is the goal, which is not moved.
-    waypoints:
-      angle_tolerance: 0.1     # rad round the target pulley's axis
-      radius_tolerance: 0.001  # m from its axis
-      height_tolerance: 0.001  # m above its groove plane
-    batch:                     # `~/generate` and `generate_paths`
+    batch:
       count: 100
       seed: 0
       workers: 2
       output_dir: offline_paths
-      start: current           # `~/generate` from the robot's configuration now; `home`: from
-                               # its home (the experiment's, so a rerun plans the same paths)
+      start: current
+    waypoints:
+      angle_tolerance: 0.1
+      radius_tolerance: 0.001
+      height_tolerance: 0.001

@@ -10,7 +10,7 @@ from rosbags.typesys import Stores, get_typestore
 from belt_common.bags import BagError
 from belt_description.robot import load_robot_config
 from belt_planner.batch import TOPICS, generate_batch
-from belt_planner.planner_config import load_planner_config
+from belt_planner.planner_config import load_planner_params
 
 COUNT = 3
 
@@ -25,7 +25,7 @@ def read_with_rosbags(bag):
 
 
 def test_batch_bag_reads_back_and_does_not_depend_on_workers(tmp_path):
-    config, home = load_planner_config(), load_robot_config().home
+    config, home = load_planner_params(), load_robot_config().home
     progress = []
     parallel = generate_batch(config, home, tmp_path / 'parallel', count=COUNT, seed=5,
                               workers=2, progress=lambda *a: progress.append(a))
@@ -40,10 +40,10 @@ def test_batch_bag_reads_back_and_does_not_depend_on_workers(tmp_path):
     paths = [m for topic, _, m in messages if topic == '/offline/path']
     forces = [m for topic, _, m in messages if topic == '/offline/forces']
     for trajectory, path, force in zip(trajectories, paths, forces):
-        assert len(trajectory.points) == len(path.poses) == len(force.data) == config.timesteps
+        assert len(trajectory.points) == len(path.poses) == len(force.data) == config.path.timesteps
         assert trajectory.header.stamp == path.header.stamp  # tied together
-        assert config.force_lower - 0.2 <= min(force.data[1:])
-        assert max(force.data) <= config.force_upper + 0.2
+        assert config.force.lower - 0.2 <= min(force.data[1:])
+        assert max(force.data) <= config.force.upper + 0.2
     serial_trajectories = [m for topic, _, m in read_with_rosbags(serial.bag)
                            if topic == '/offline/trajectory']
     for a, b in zip(trajectories, serial_trajectories):
@@ -66,12 +66,12 @@ def test_an_unwritable_output_is_a_clear_error(tmp_path):
     blocker = tmp_path / 'file'
     blocker.write_text('')
     with pytest.raises(BagError, match='cannot create bag'):
-        generate_batch(load_planner_config(), load_robot_config().home, blocker / 'bag',
+        generate_batch(load_planner_params(), load_robot_config().home, blocker / 'bag',
                        count=1, workers=1)
 
 
 def test_batch_on_a_local_ray_cluster_is_the_batch_of_the_worker_processes(tmp_path):
-    config, home = load_planner_config(), load_robot_config().home
+    config, home = load_planner_params(), load_robot_config().home
     progress = []
     on_ray = generate_batch(config, home, tmp_path / 'ray', count=COUNT, seed=5, workers=2,
                             ray_address='local', progress=lambda *a: progress.append(a))

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import yaml
 
+from belt_common.parameter_schema import read_parameter_file
 from belt_common.process_graph import executable_path
-from belt_description.config import read_parameter_file
 from belt_planner.belt_model import HuntCrossley
 from belt_planner.identification import IdentificationError, fit_hunt_crossley
-from belt_planner.planner_config import load_planner_config
+from belt_planner.planner_config import load_planner_params
 
 TRUE = HuntCrossley(k=1500.0, beta=1.15, lam=900.0)
 
@@ -60,7 +60,7 @@ def test_identify_cli_reads_a_csv_and_writes_a_planner_parameter_file(tmp_path):
     assert fitted['k'] == pytest.approx(TRUE.k, rel=0.03)
     assert fitted['beta'] == pytest.approx(TRUE.beta, rel=0.03)
     # The file is one the planner reads as its parameters, after its defaults.
-    config = load_planner_config(overrides={
+    config = load_planner_params(overrides={
         name: value for name, value in read_parameter_file(output, 'planner').items()})
     assert config.hunt_crossley.k == pytest.approx(fitted['k'])
 

@@ -9,11 +9,16 @@ import pytest
 
 from belt_common.collision import build_collision_model
 from belt_common.kinematics import Kinematics
-from belt_description.config import ConfigError, load_node_settings
+from belt_description.config import ConfigError
 from belt_description.task_board import load_task_board
 from belt_planner.belt_model import BeltModel
 from belt_planner.offline_planner import OfflinePlanner
-from belt_planner.planner_config import NODE, PACKAGE, SETTINGS, build_config, load_planner_config
+from belt_planner.planner_config import (
+    checked,
+    hunt_crossley,
+    load_planner_params,
+    via_tolerance,
+)
 from belt_planner.problem import PlanningError
 from belt_planner.seating_waypoints import seating_via
 from belt_planner.verification import verify_path
@@ -23,7 +28,7 @@ TASKS = 6
 
 @pytest.fixture(scope='module')
 def planner():
-    return OfflinePlanner(load_planner_config())
+    return OfflinePlanner(load_planner_params())
 
 
 def target_at(planner, board_offset_xy):
@@ -49,7 +54,7 @@ def seated_goal_elongation(board, offset_along_centre_line):
 
 
 def test_the_model_decides_the_goal_force_as_by_hand(planner):
-    board, hc = planner.board, planner.config.hunt_crossley
+    board, hc = planner.board, hunt_crossley(planner.config)
     for offset in (-0.004, 0.0, 0.004):
         moved = board.with_target_offset([offset, 0.0])
         elongation = BeltModel(moved).state(moved.base_p_goal).elongation[0]
@@ -61,8 +66,8 @@ def test_the_model_decides_the_goal_force_as_by_hand(planner):
 def test_a_pulley_15_mm_out_is_refused_at_once_with_the_force_it_would_need(planner):
     home = planner.kinematics.config.home
     # The outward direction (away from the large pulley) is board +x on the task board.
-    expected = planner.config.hunt_crossley.force(seated_goal_elongation(planner.board, 0.015))
-    assert expected == pytest.approx(65.3, abs=0.1) and expected > planner.config.force_upper
+    expected = hunt_crossley(planner.config).force(seated_goal_elongation(planner.board, 0.015))
+    assert expected == pytest.approx(65.3, abs=0.1) and expected > planner.config.force.upper
     with pytest.raises(PlanningError) as refusal:
         planner.plan(home, target_at(planner, [0.015, 0.0]))
     assert refusal.value.cause == 'goal_force'
@@ -113,13 +118,14 @@ def test_waypoints_follow_the_requested_pulley(planner, offset):
         planner.board.target_pulley.board_p_center[:2] + offset, abs=1e-9)
     points = np.array([p for _, p in request.task.waypoints])
     via = seating_via(planner.board)[:-1]   # the task board's, relative to its pulley
-    box = planner.config.via_tolerance.half_widths
+    box = via_tolerance(planner.config).half_widths
     assert np.all(np.abs(cylindrical(board, points) - via) <= box + 1e-9)
     # Nearest the via point first: waypoints the belt passes in the band stay on it.
     assert cylindrical(board, points[:4]) == pytest.approx(via[:4], abs=1e-9)
     assert request.task.base_p_goal == pytest.approx(board.base_p_goal)
     steps = [t for t, _ in request.task.waypoints]
-    assert steps == sorted(set(steps)) and 0 < steps[0] and steps[-1] < planner.config.timesteps - 1
+    assert steps == sorted(set(steps)) and 0 < steps[0]
+    assert steps[-1] < planner.config.path.timesteps - 1
 
 
 def test_every_path_passes_every_waypoint_and_every_constraint(planner):
@@ -140,19 +146,19 @@ def test_every_path_passes_every_waypoint_and_every_constraint(planner):
         assert check.passed, f'task {index}: {check.failures()}'
         assert check.min_distance > 0.0
         forces = check.forces[1:]
-        assert config.force_lower - config.tolerances.force <= forces.min()
-        assert forces.max() <= config.force_upper + config.tolerances.force
+        assert config.force.lower - config.tolerances.force <= forces.min()
+        assert forces.max() <= config.force.upper + config.tolerances.force
         positions = np.array([kinematics.frame_pose(q)[:3, 3] for q in plan.path.positions])
         for t, point in plan.waypoints:
             assert np.linalg.norm(positions[t] - point) <= math.sqrt(3) * config.tolerances.waypoint
         via = seating_via(board)[:-1]
         reached = cylindrical(board, positions[[t for t, _ in plan.waypoints]])
-        slack = config.via_tolerance.half_widths + [0.1, 0.0035, 0.0035]  # + passing tolerance
+        slack = via_tolerance(config).half_widths + [0.1, 0.0035, 0.0035]  # + passing tolerance
         assert np.all(np.abs(reached - via) <= slack)
         assert np.linalg.norm(positions[-1] - board.base_p_goal) < 2e-3
         speeds = np.linalg.norm(np.diff(positions, axis=0), axis=1) / np.diff(plan.path.times)
         assert speeds.max() <= board.seating_motion.speed * (1 + 1e-6)
-        assert plan.path.duration >= config.nominal_duration - 1e-9
+        assert plan.path.duration >= config.path.nominal_duration - 1e-9
         assert np.allclose(plan.forces, check.forces)
 
 
@@ -162,7 +168,7 @@ def test_batch_waypoints_are_drawn_in_their_boxes_reproducibly(planner):
     again = planner.check(home, rng=np.random.default_rng([7, 0])).task.via
     other = planner.check(home, rng=np.random.default_rng([7, 1])).task.via
     assert np.array_equal(first, again) and not np.allclose(first, other)
-    via, box = seating_via(planner.board)[:-1], planner.config.via_tolerance.half_widths
+    via, box = seating_via(planner.board)[:-1], via_tolerance(planner.config).half_widths
     belt, config = BeltModel(planner.board), planner.config
     draws = np.array([planner.check(home, rng=np.random.default_rng([7, i])).task.via
                       for i in range(12)])
@@ -170,9 +176,9 @@ def test_batch_waypoints_are_drawn_in_their_boxes_reproducibly(planner):
     # Spread over the boxes, not stuck at the via points.
     assert np.all(draws.std(axis=0)[:4] > 0.2 * box)
     board_p = planner.board.board_p_about_target(draws.reshape(-1, 3))
-    forces = config.hunt_crossley.force(belt.state(planner.to_base(planner.board,
+    forces = hunt_crossley(config).force(belt.state(planner.to_base(planner.board,
                                                                    board_p)).elongation)
-    assert np.all((config.force_lower <= forces) & (forces <= config.force_upper))
+    assert np.all((config.force.lower <= forces) & (forces <= config.force.upper))
 
 
 @pytest.mark.parametrize('change, words', [
@@ -207,9 +213,8 @@ def test_a_target_pulley_far_from_the_board_is_refused(planner):
 def test_a_failed_solve_is_never_a_success_and_says_what_it_missed(planner):
     # With force.lower 2.4 N the seeds dip below the band between waypoints; a solver
     # allowed one QP and no penalty raise cannot lift them, the full one can.
-    banded = dataclasses.replace(planner.config, force_lower=2.4)
-    starved = dataclasses.replace(banded, solver=dataclasses.replace(
-        banded.solver, max_iterations=1, max_penalty_increases=0))
+    banded = planner.config.replace({'force.lower': 2.4})
+    starved = banded.replace({'solver.max_iterations': 1, 'solver.max_penalty_increases': 0})
     home = planner.kinematics.config.home
     plan = OfflinePlanner(starved, planner.kinematics, planner.board).plan(home)
     assert not plan.success
@@ -220,20 +225,22 @@ def test_a_failed_solve_is_never_a_success_and_says_what_it_missed(planner):
 
 
 def test_settings_are_validated():
-    values = load_node_settings(PACKAGE, NODE, SETTINGS)
+    params = load_planner_params()
     with pytest.raises(ConfigError, match='exceeds force.upper'):
-        build_config({**values, 'force.lower': 50.0})
+        checked(params.replace({'force.lower': 50.0}))
+    with pytest.raises(ConfigError, match='collision.d_check: must exceed collision.d_safe'):
+        checked(params.replace({'collision.d_check': 0.001, 'collision.d_safe': 0.002}))
     with pytest.raises(ConfigError, match='path.timesteps: must be >= 3'):
-        build_config({**values, 'path.timesteps': 1})
+        params.replace({'path.timesteps': 1})
     with pytest.raises(ConfigError, match='waypoints.radius_tolerance'):
-        build_config({**values, 'waypoints.radius_tolerance': -0.001})
+        params.replace({'waypoints.radius_tolerance': -0.001})
     with pytest.raises(ConfigError, match=r"force.middle: is not a parameter of planner "
                                           r"\(closest: 'force.lower'\)"):
-        load_planner_config(overrides={'force.middle': 3.0})
+        load_planner_params(overrides={'force.middle': 3.0})
 
 
 def test_too_few_timesteps_for_the_waypoints_are_refused(planner):
-    config = dataclasses.replace(planner.config, timesteps=6)
+    config = planner.config.replace({'path.timesteps': 6})
     with pytest.raises(PlanningError, match='need more than 6 timesteps'):
         OfflinePlanner(config, planner.kinematics, planner.board).plan(
             planner.kinematics.config.home)

@@ -1,12 +1,13 @@
-# Node `player`: a standard ROS 2 parameter file. Every entry is a parameter of the node,
-# declared with its range and description in demo_recorder/player.py. These are the defaults;
-# give the bag with `--ros-args -p bag:=PATH`.
+# Generated from ros2_ws/src/demo_recorder/parameters/player.yaml
+# by `python -m belt_common.parameter_schema --write`: do not edit.
+# The defaults of node `player`, for `--ros-args --params-file FILE`;
+# every parameter's type, range and description: docs/PARAMETERS.md.
 player:
   ros__parameters:
-    bag: ''                     # bag directory or .mcap file to play (required)
-    rate: 1.0                   # playback speed factor
-    loop: false                 # start again at the end
-    start_offset: 0.0           # s after the first message to start from
-    topics: []                  # topics to play; empty: all
-    clock_hz: 0.0               # publish /clock with the bag time at this rate; 0: off
-    wait_for_subscribers: 0.0   # s to wait for every topic to have a subscriber
+    bag: ''
+    rate: 1.0
+    loop: false
+    start_offset: 0.0
+    topics: []
+    clock_hz: 0.0
+    wait_for_subscribers: 0.0

@@ -17,7 +17,6 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import dataclass
 
 import rclpy
 from rclpy.duration import Duration
@@ -36,41 +35,18 @@ from rosgraph_msgs.msg import Clock
 from belt_common.answering_node import AnsweringNode
 from belt_common.messages import message_class
 from belt_common.node_main import init_rclpy
+from belt_common.parameter_schema import Params
 from belt_common.parameters import NodeParameters
-from belt_description.config import ConfigError, Setting
+from belt_description.config import ConfigError
 from demo_recorder.bag_reader import BagReadError, read_bag
 from demo_recorder.playback import CLOCK_TOPIC, OfferedQos, offer_qos, plan_playback
 
-SETTINGS: dict[str, Setting] = {
-    'bag': Setting('str', description='bag directory or .mcap file to play', read_only=True,
-                   may_be_empty=True),
-    'rate': Setting('float', 0.01, 100.0, 'playback speed factor', read_only=True),
-    'loop': Setting('bool', description='start again at the end', read_only=True),
-    'start_offset': Setting('float', 0.0, 1e6, 's after the first message to start from',
-                            read_only=True),
-    'topics': Setting('str[]', description='topics to play (empty: all)', read_only=True),
-    'clock_hz': Setting('float', 0.0, 1000.0, 'publish /clock with the bag time at this rate '
-                        '(0: off; a recorded /clock is then not played)', read_only=True),
-    'wait_for_subscribers': Setting('float', 0.0, 600.0, 'wait up to this many s for every '
-                                    'topic to have a subscriber', read_only=True),
-}
 
-
-@dataclass(frozen=True)
-class PlayerConfig:
-    bag: str
-    rate: float
-    loop: bool
-    start_offset: float
-    topics: tuple[str, ...]     # empty: all
-    clock_hz: float
-    wait_for_subscribers: float
-
-
-def build_config(values: dict) -> PlayerConfig:
-    if not values['bag']:
+def checked(params: Params) -> Params:
+    """`params` if they name a bag to play, else a ConfigError."""
+    if not params.bag:
         raise ConfigError('player parameters', 'bag', 'give the bag to play (-p bag:=PATH)')
-    return PlayerConfig(**{**values, 'topics': tuple(values['topics'])})
+    return params
 
 
 def qos_profile(offered: OfferedQos) -> QoSProfile:
@@ -88,7 +64,7 @@ class PlayerNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__('player')
-        config = NodeParameters(self, 'demo_recorder', 'player', SETTINGS, build_config).config
+        config = NodeParameters(self, 'demo_recorder', 'player', checked).config
         self.config = config
         path, topics = config.bag, list(config.topics) or None
         self.loop = config.loop

@@ -31,8 +31,10 @@ record `episode`, so even a crashed episode keeps them) and again at stop (recor
 from __future__ import annotations
 
 import json
+import math
+import os
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping
 from datetime import datetime
 from pathlib import Path
 
@@ -48,65 +50,48 @@ from belt_common.answering_node import AnsweringNode
 from belt_common.bags import BagError, qos_profiles_yaml
 from belt_common.messages import message_class
 from belt_common.node_main import run_node
+from belt_common.parameter_schema import Params
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS
-from belt_description.config import ConfigError, Setting
+from belt_description.config import ConfigError
 from demo_recorder.episode_check import describe_report, episode_report
 from demo_recorder.episode_writer import EpisodeWriter
 from demo_recorder.intake import CLOCK_TOPIC, Intake
 
-EPISODE_FIELDS = ('path_id', 'operator', 'seed', 'outcome', 'notes')
-SETTINGS: dict[str, Setting] = {
-    'topics': Setting('str[]', description='absolute names of the topics recorded in each '
-                      'episode', read_only=True),
-    'output_dir': Setting('str', description='directory that receives one bag directory per '
-                          'episode'),
-    'flush_period': Setting('float', 0.05, 10.0, 's between chunk flushes (the most a crash '
-                            'can lose)'),
-    'queue_depth': Setting('int', 1, 100000, 'subscription queue depth per topic (10 s at '
-                           '500 Hz: what DDS resends after a moment of starvation must fit)',
-                           read_only=True),
-    'max_queued': Setting('int', 100, 10000000, 'messages that may wait for the writer before '
-                          'the intake stops taking (and a fast-mode sim waits)'),
-    'match_timeout': Setting('float', 0.0, 60.0, 's ~/start waits for the subscriptions to '
-                             'match their publishers'),
-    'test.writer_stall': Setting('float', 0.0, 60.0, "TEST ONLY: s the writer thread sleeps "
-                                 "before writing each flush period's messages (a slow disk), "
-                                 'to load the recorder in tests'),
-    **{f'episode.{name}': Setting('str', description=f'episode metadata {name!r}, read at '
-                                  'start and at stop', may_be_empty=True)
-       for name in EPISODE_FIELDS if name != 'seed'},
-    'episode.seed': Setting('int', -1, 2 ** 63 - 1, "episode metadata 'seed', read at start "
-                            'and at stop; -1 = none'),
-}
+# TEST HOOK, not a parameter: seconds the writer thread sleeps before writing each flush
+# period's messages (a slow disk), read once when the node starts; tests load the recorder
+# with it (tests/test_recorder_lockstep.py). Unset or 0: no stall.
+WRITER_STALL_VARIABLE = 'BELT_TEST_RECORDER_WRITER_STALL'
 
 
-@dataclass(frozen=True)
-class RecorderConfig:
-    topics: tuple[str, ...]
-    output_dir: Path
-    flush_period: float
-    queue_depth: int
-    max_queued: int
-    match_timeout: float
-    writer_stall: float       # TEST ONLY
-    episode: dict[str, str]  # metadata by `episode.<name>`
+def writer_stall(environment: Mapping[str, str]) -> float:
+    """The test hook's stall (s) from `environment`; a bad value is a ConfigError."""
+    text = environment.get(WRITER_STALL_VARIABLE, '0')
+    try:
+        stall = float(text)
+    except ValueError:
+        stall = math.nan
+    if not 0.0 <= stall <= 60.0:
+        raise ConfigError('environment', WRITER_STALL_VARIABLE,
+                          f'must be a number of seconds from 0 to 60, got {text!r}')
+    return stall
 
 
-def build_config(values: dict, source: str = 'recorder parameters') -> RecorderConfig:
-    for topic in values['topics']:
+def checked(params: Params) -> Params:
+    """`params` if every recorded topic is a valid absolute name, else a ConfigError."""
+    for topic in params.topics:
         try:
             validate_full_topic_name(topic)
         except Exception as error:  # rclpy raises its own name-validation exceptions
-            raise ConfigError(source, 'topics', str(error)) from None
-    return RecorderConfig(topics=tuple(values['topics']),
-                          output_dir=Path(values['output_dir']).expanduser(),
-                          flush_period=values['flush_period'],
-                          queue_depth=values['queue_depth'], max_queued=values['max_queued'],
-                          match_timeout=values['match_timeout'],
-                          writer_stall=values['test.writer_stall'],
-                          episode={f'episode.{name}': str(values[f'episode.{name}'])
-                                   for name in EPISODE_FIELDS})
+            raise ConfigError('recorder parameters', 'topics', str(error)) from None
+    return params
+
+
+def episode_metadata(params: Params) -> dict[str, str]:
+    """The episode's metadata by `episode.<name>`, as the bag stores it (text)."""
+    return {f'episode.{name}': str(value) for name, value in params.episode.flat().items()}
+
+
 RESCAN_PERIOD = 0.5  # s between looks for new publishers during an episode
 DRAIN_TIMEOUT = 10.0  # s a stop may take to take what had arrived (a queue_depth at most)
 
@@ -136,8 +121,8 @@ class RecorderNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__('recorder')
-        self.parameters = NodeParameters(self, 'demo_recorder', 'recorder', SETTINGS,
-                                         build_config)
+        self.parameters = NodeParameters(self, 'demo_recorder', 'recorder', checked)
+        self.writer_stall = writer_stall(os.environ)
         self.queue_depth = self.parameters.config.queue_depth
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         if self.sim_time:
@@ -162,13 +147,14 @@ class RecorderNode(AnsweringNode):
                                f'{self._episode.bag_path}'
             return response
         config = self.parameters.config
-        output_dir, fields = config.output_dir, config.episode
+        output_dir = Path(config.output_dir).expanduser()
+        fields = episode_metadata(config)
         try:
             output_dir.mkdir(parents=True, exist_ok=True)
             bag_path = episode_directory(output_dir)
             episode = EpisodeWriter(bag_path, flush_period=config.flush_period,
                                     custom_metadata=fields, on_error=self._on_write_error,
-                                    test_stall=config.writer_stall)
+                                    test_stall=self.writer_stall)
             episode.add_metadata('episode', {**fields, 'episode.started': _now_iso()})
         except (OSError, BagError) as error:
             response.message = f'cannot record into {output_dir}: {error}'
@@ -265,7 +251,7 @@ class RecorderNode(AnsweringNode):
         intake, self._intake = self._intake, None
         drained = intake.finish(DRAIN_TIMEOUT)
         episode, self._episode = self._episode, None
-        fields = self.parameters.config.episode
+        fields = episode_metadata(self.parameters.config)
         episode.add_metadata('episode_end', {**fields, 'episode.stopped': _now_iso()})
         episode.set_custom_data(fields)
         summary = episode.close()

@@ -1,6 +1,8 @@
-# Node `teleop` (push the arm from the keyboard): a standard ROS 2 parameter file; the
-# parameters are declared with their ranges in hybrid_controller/teleop.py.
+# Generated from ros2_ws/src/hybrid_controller/parameters/teleop.yaml
+# by `python -m belt_common.parameter_schema --write`: do not edit.
+# The defaults of node `teleop`, for `--ros-args --params-file FILE`;
+# every parameter's type, range and description: docs/PARAMETERS.md.
 teleop:
   ros__parameters:
-    force: 10.0               # N per key press (+/- change it by 2 N)
-    hold: 0.4                 # s a key press keeps pushing
+    force: 10.0
+    hold: 0.4

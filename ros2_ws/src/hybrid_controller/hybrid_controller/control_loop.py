@@ -28,9 +28,10 @@ from rclpy.clock_type import ClockType
 from rclpy.time import Time
 
 from belt_common.kinematics import Kinematics
+from belt_common.parameter_schema import Params
 from belt_common.realtime import CpuLatencyRequest, request_cpu, request_realtime_priority
 from hybrid_controller.control_law import HybridControlLaw, Reference
-from hybrid_controller.controller_config import ControllerConfig
+from hybrid_controller.controller_config import control_gains, payload, safety_limits
 from hybrid_controller.loop_inputs import LoopInputs
 from hybrid_controller.loop_outputs import LoopOutputs
 from hybrid_controller.loop_state import LoopStateMachine, Request, Requests
@@ -51,14 +52,16 @@ class ControlLoop:
     """The loop thread and what it owns: the law, the safety monitor, the state machine
     and the timing statistics. Build it on the thread that spins the executor."""
 
-    def __init__(self, config: ControllerConfig, kinematics: Kinematics, inputs: LoopInputs,
+    def __init__(self, config: Params, kinematics: Kinematics, inputs: LoopInputs,
                  outputs: LoopOutputs, clock, context, logger, sim_time: bool) -> None:
-        self.config = config  # replaced whole by `reconfigure`
+        self.config = config  # the node's parameters, replaced whole by `reconfigure`
+        self.force_setpoint = np.array(config.task.force_setpoint)
         self.kinematics = kinematics
         self.inputs, self.outputs = inputs, outputs
-        self.period = 1.0 / config.rate_hz
-        self.law = HybridControlLaw(kinematics, config.gains, self.period, config.payload)
-        self.monitor = SafetyMonitor(config.safety, len(kinematics.config.joint_names))
+        self.period = 1.0 / config.loop.rate_hz
+        self.law = HybridControlLaw(kinematics, control_gains(config), self.period,
+                                    payload(config))
+        self.monitor = SafetyMonitor(safety_limits(config), len(kinematics.config.joint_names))
         self.requests = Requests()
         self.machine = LoopStateMachine()
         self.statistics = LoopStatistics()
@@ -67,11 +70,11 @@ class ControlLoop:
         self._cycle_count = 0
         self._cycled_stamp_ns = -1  # sim time: the stamp of the state last cycled on
         self._last_logged: dict[str, float] = {}
-        self._cpu_latency = CpuLatencyRequest(config.cpu_dma_latency_us)
+        self._cpu_latency = CpuLatencyRequest(config.loop.cpu_dma_latency_us)
         # The executor's thread: below the loop and the state publisher, but above every
         # normal thread: preempted while it holds the GIL, it would stall the loop.
         for refused in (self._cpu_latency.refused,
-                        request_realtime_priority(config.realtime_priority - 2)):
+                        request_realtime_priority(config.loop.realtime_priority - 2)):
             if refused:
                 logger.warn(refused)
         self._stop = threading.Event()
@@ -81,10 +84,10 @@ class ControlLoop:
         self._thread.start()
         # Just below the loop: above every normal thread (which could keep it from running
         # while it holds the GIL the loop needs), never ahead of the loop itself.
-        self.outputs.start(self.config.realtime_priority - 1)
+        self.outputs.start(self.config.loop.realtime_priority - 1)
 
-    def reconfigure(self, config: ControllerConfig) -> None:
-        """A new validated configuration: the flags at once, gains and limits next cycle."""
+    def reconfigure(self, config: Params) -> None:
+        """New validated parameters: the flags at once, gains and limits next cycle."""
         self.config = config
         self.requests.put(Request.RECONFIGURE)
 
@@ -97,8 +100,8 @@ class ControlLoop:
     # --- scheduling -----------------------------------------------------------------------
 
     def _run(self) -> None:
-        for refused in (request_realtime_priority(self.config.realtime_priority),
-                        request_cpu(self.config.cpu)):
+        for refused in (request_realtime_priority(self.config.loop.realtime_priority),
+                        request_cpu(self.config.loop.cpu)):
             if refused:
                 self._logger.warn(f'control loop: {refused}')
         # The modules and the node are built: move their objects out of the garbage
@@ -170,9 +173,9 @@ class ControlLoop:
             inputs.take()
         if self.requests.pending:  # (an unlocked peek: the callbacks only ever add to it)
             self._handle_requests(*self.requests.take())
-        fault = inputs.problem(now, self.monitor, self.config.require_wrench)
+        fault = inputs.problem(now, self.monitor, self.config.loop.require_wrench)
         self._cycle_count += 1
-        publish_state = self._cycle_count % self.config.state_divider == 0
+        publish_state = self._cycle_count % self.config.loop.state_divider == 0
         stamp = (inputs.q_stamp_ns if self.sim_time and inputs.q_time is not None
                  else self._stamp_ns()) if publish_state else 0
         # The measured tool pose, once per cycle: published, checked and used by the law.
@@ -219,7 +222,7 @@ class ControlLoop:
                 return False
         out = self.law.step(inputs.q, inputs.wrench, Reference(
             sample.position, sample.rotation, sample.velocity,
-            force_setpoint=self.config.force_setpoint), base_T_tool,
+            force_setpoint=self.force_setpoint), base_T_tool,
             inputs.guidance_force(now, base_T_tool, self.config.safety.wrench_timeout),
             external)
         outputs.send(out.q_command)
@@ -234,9 +237,10 @@ class ControlLoop:
         deferred = []
         for request in requests:
             if request is Request.RECONFIGURE:
-                self.law.set_gains(self.config.gains)
-                self.law.payload = self.config.payload
-                self.monitor = SafetyMonitor(self.config.safety, self.monitor.dof)
+                self.law.set_gains(control_gains(self.config))
+                self.law.payload = payload(self.config)
+                self.monitor = SafetyMonitor(safety_limits(self.config), self.monitor.dof)
+                self.force_setpoint = np.array(self.config.task.force_setpoint)
             elif request is Request.START:
                 if reference is not None and self.inputs.q is not None:
                     self._start(reference, start_time)
@@ -276,7 +280,7 @@ class ControlLoop:
         at its stamp, not when it arrived)."""
         inputs = self.inputs
         self.law.reset(inputs.q)
-        if self.config.tare_on_start and inputs.wrench is not None:
+        if self.config.loop.tare_on_start and inputs.wrench is not None:
             self.law.tare(np.mean(inputs.recent_wrenches, axis=0), inputs.q)
 
     def _adopt_moved_arm(self, q: np.ndarray, at_rest: bool) -> None:

@@ -52,16 +52,11 @@ from belt_common.messages import (
     time_to_nanoseconds,
 )
 from belt_common.node_main import run_node
+from belt_common.parameter_schema import Params
 from belt_common.parameters import NodeParameters
 from belt_common.qos import COMMAND_QOS, LATCHED_QOS, STATE_PUBLISHER_QOS
 from hybrid_controller.control_loop import ControlLoop
-from hybrid_controller.controller_config import (
-    NODE,
-    PACKAGE,
-    SETTINGS,
-    ControllerConfig,
-    build_config,
-)
+from hybrid_controller.controller_config import NODE, PACKAGE, checked, guidance_topic
 from hybrid_controller.loop_inputs import LoopInputs
 from hybrid_controller.loop_outputs import LoopOutputs
 from hybrid_controller.loop_state import LoopState, Request
@@ -78,11 +73,8 @@ class HybridControllerNode(AnsweringNode):
         super().__init__(NODE)
         # A change is checked against the whole configuration (on-set) and handed to the
         # loop once accepted (post-set, _reconfigure).
-        self.parameters = NodeParameters(
-            self, PACKAGE, NODE, SETTINGS,
-            lambda values: build_config(values, 'hybrid_controller parameters'),
-            self._reconfigure)
-        self.config: ControllerConfig = self.parameters.config
+        self.parameters = NodeParameters(self, PACKAGE, NODE, checked, self._reconfigure)
+        self.config: Params = self.parameters.config
         self.kinematics = Kinematics()
         self.joint_names = self.kinematics.config.joint_names
         self.base_frame = self.kinematics.config.base_frame
@@ -96,17 +88,17 @@ class HybridControllerNode(AnsweringNode):
             self.create_publisher(Vector3Stamped, '~/correction', STATE_PUBLISHER_QOS),
             len(self.joint_names), self.base_frame, self.context, self.get_logger())
         self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.inputs = LoopInputs(self.context, self.joint_names, self.config.wrench_topic,
-                                 self.config.guidance_topic, self.base_frame,
+        self.inputs = LoopInputs(self.context, self.joint_names, self.config.topics.wrench,
+                                 guidance_topic(self.config), self.base_frame,
                                  self.kinematics.config.tool_frame, sim_time, self.get_logger())
         # This thread, which spins the executor, builds the loop: its real-time settings.
         self.loop = ControlLoop(self.config, self.kinematics, self.inputs, outputs,
                                 self.get_clock(), self.context, self.get_logger(), sim_time)
-        if self.config.reference_type == 'trajectory':
-            self.create_subscription(JointTrajectory, self.config.reference_topic,
+        if self.config.topics.reference_type == 'trajectory':
+            self.create_subscription(JointTrajectory, self.config.topics.reference,
                                      self._on_trajectory, LATCHED_QOS)
         else:
-            self.create_subscription(Path, self.config.reference_topic, self._on_path,
+            self.create_subscription(Path, self.config.topics.reference, self._on_path,
                                      LATCHED_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
@@ -135,7 +127,7 @@ class HybridControllerNode(AnsweringNode):
 
     def _set_reference(self, reference: ToolReference, source: str, stamp) -> None:
         start_time = self._start_time(stamp)
-        self.loop.requests.put_reference(reference, start=self.config.auto_start,
+        self.loop.requests.put_reference(reference, start=self.config.loop.auto_start,
                                          start_time=start_time)
         when = '' if start_time is None else f', starting at {start_time:.3f} s'
         self.get_logger().info(f'new reference from {source}: {len(reference.times)} poses, '
@@ -148,7 +140,7 @@ class HybridControllerNode(AnsweringNode):
         except ValueError as error:
             self.get_logger().error(f'rejecting trajectory reference: {error}')
             return
-        self._set_reference(reference, self.config.reference_topic, message.header.stamp)
+        self._set_reference(reference, self.config.topics.reference, message.header.stamp)
 
     def _on_path(self, message: Path) -> None:
         try:
@@ -165,11 +157,11 @@ class HybridControllerNode(AnsweringNode):
         if len(message.poses) > 1 and reference.duration <= 0.0:
             self.get_logger().error('rejecting path reference: poses are not time-stamped')
             return
-        self._set_reference(reference, self.config.reference_topic, message.header.stamp)
+        self._set_reference(reference, self.config.topics.reference, message.header.stamp)
 
     # --- parameters ---------------------------------------------------------------------
 
-    def _reconfigure(self, config: ControllerConfig) -> None:
+    def _reconfigure(self, config: Params) -> None:
         self.config = config
         self.loop.reconfigure(config)
 

@@ -56,7 +56,7 @@ from belt_common.serialized import (
     read_stamped,
 )
 from belt_description.task_board import load_task_board
-from hybrid_controller.operator_config import NODE, PACKAGE, SETTINGS, build_config
+from hybrid_controller.operator_config import NODE, PACKAGE, checked, operator_settings
 from hybrid_controller.operator_model import (
     CorrectingIntention,
     OffsetIntention,
@@ -107,7 +107,7 @@ class OperatorNode(AnsweringNode):
         self._inputs = Inbox(self)
         self._listening = False
         self._stop = threading.Event()
-        self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS, build_config,
+        self.parameters = NodeParameters(self, PACKAGE, NODE, checked,
                                          apply=lambda _: self._inputs.wake())
         config = self.parameters.config
         self.intention_kind = config.intention
@@ -115,7 +115,7 @@ class OperatorNode(AnsweringNode):
         self._reference_duration: float | None = None
         self._following_since: int | None = None  # ns on the node's clock
         self.base_p_groove = self.board.base_T_pulley(self.board.target)[:3, 3]
-        self._settings = config.person
+        self._settings = operator_settings(config)
         self.operator: SimulatedOperator | None = None
         self._tool: np.ndarray | None = None
         self._correction: np.ndarray | None = None
@@ -128,7 +128,7 @@ class OperatorNode(AnsweringNode):
         self._push_writer = StampedWriter(WrenchStamped, PUSH_FRAME)
         self._intended_writer = StampedWriter(Vector3Stamped, PUSH_FRAME)
         self.create_subscription(String, TRUTH_TOPIC, self._locked(self._on_truth), LATCHED_QOS)
-        self.create_subscription(Path, config.reference_topic, self._locked(self._on_reference),
+        self.create_subscription(Path, config.topics.reference, self._locked(self._on_reference),
                                  LATCHED_QOS)
         # The belt's pull the person's hand feels: its tension (z of the sim's belt state).
         self._tension = 0.0

@@ -17,7 +17,6 @@ import termios
 import threading
 import time
 import tty
-from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
@@ -27,29 +26,15 @@ from belt_common.answering_node import AnsweringNode
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
 from belt_common.qos import STATE_PUBLISHER_QOS
-from belt_description.config import Setting
 
 KEYS = {'w': (0, 1.0), 's': (0, -1.0), 'a': (1, 1.0), 'd': (1, -1.0), 'r': (2, 1.0),
         'f': (2, -1.0)}
-MAX_FORCE = 30.0  # N
-SETTINGS = {
-    'force': Setting('float', 0.0, MAX_FORCE, 'N per key press'),
-    'hold': Setting('float', 0.05, 5.0, 's a key press keeps pushing'),
-}
-
-
-@dataclass(frozen=True)
-class TeleopConfig:
-    force: float
-    hold: float
-
-
 class TeleopNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__('teleop')
-        self.parameters = NodeParameters(self, 'hybrid_controller', 'teleop', SETTINGS,
-                                         lambda values: TeleopConfig(**values))
+        self.parameters = NodeParameters(self, 'hybrid_controller', 'teleop')
+        self.max_force = self.parameters.schema.parameters['force'].bounds[1]  # N
         if not sys.stdin.isatty():
             raise ValueError('teleop reads keys from a terminal; stdin is not one')
         self.publisher = self.create_publisher(WrenchStamped, '/human/wrench',
@@ -82,7 +67,7 @@ class TeleopNode(AnsweringNode):
                         self._push, self._until = np.zeros(3), 0.0
                     elif key in '+-':
                         step = 2.0 if key == '+' else -2.0
-                        value = float(np.clip(force + step, 0.0, MAX_FORCE))
+                        value = float(np.clip(force + step, 0.0, self.max_force))
                         self.set_parameters([Parameter('force', Parameter.Type.DOUBLE, value)])
                         print(f'force {value:.0f} N', flush=True)
                     elif key == 'q':

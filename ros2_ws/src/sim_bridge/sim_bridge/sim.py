@@ -40,46 +40,38 @@ import threading
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseArray, PoseStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
-from visualization_msgs.msg import MarkerArray
 
 from belt_common.answering_node import AnsweringNode
 from belt_common.inbox import Inbox
 from belt_common.messages import (
-    matrix_to_pose,
     seconds_to_nanoseconds,
     time_message,
     time_to_nanoseconds,
 )
 from belt_common.node_main import run_node
 from belt_common.parameters import NodeParameters
-from belt_common.qos import COMMAND_QOS, LATCHED_QOS, LOCKSTEP_QOS, STATE_PUBLISHER_QOS
+from belt_common.qos import COMMAND_QOS, LOCKSTEP_QOS
 from sim_bridge.markers import belt_markers
 from sim_bridge.pushes import PushQueue
 from sim_bridge.recorder_hold import RecorderHold
-from sim_bridge.sim_config import NODE, PACKAGE, SETTINGS, build_config
+from sim_bridge.sim_config import NODE, PACKAGE, checked, randomisation, sensor_noise
+from sim_bridge.sim_publications import (
+    COMMAND_TOPIC,
+    HUMAN_WRENCH_TOPIC,
+    RealTimeFactor,
+    SimPublishers,
+    latched_messages,
+    physics_diagnostics,
+    recorder_statistics,
+)
 from sim_bridge.state_writer import StepStateWriter
 from sim_bridge.truth import nominal_truth, sample_truth
 from sim_bridge.world import SimWorld
 
-COMMAND_TOPIC = '/forward_position_controller/commands'
-JOINT_STATE_TOPIC = '/joint_states'
-WRENCH_TOPIC = '/force_torque_sensor_broadcaster/wrench'
-HUMAN_WRENCH_TOPIC = '/human/wrench'
-HANDLE_WRENCH_TOPIC = '/handle/wrench'
-BELT_STATE_TOPIC = '/sim/belt_state'
-BELT_MARKERS_TOPIC = '/sim/belt_markers'
-PULLEY_POSES_TOPIC = '/sim/pulley_poses'
-# The target pulley where it really is, as a cell's measurement of it would report it (a
-# touch probe, a camera): what a policy's goal is, and what demonstrations record.
-TARGET_PULLEY_TOPIC = '/sim/target_pulley'
-TRUTH_TOPIC = '/sim/truth'
-HELD_TOPIC = '/sim/held'
 PUBLISHER_CHECK_PERIOD = 250  # steps between looks for a controller on the command topic
 NO_CONTROLLER_WAIT = 1.0      # s a reset waits for a first command with no controller around
 REOFFER_AFTER = 1.0           # s without a first command after which the reset state goes again
@@ -89,34 +81,18 @@ class SimNode(AnsweringNode):
 
     def __init__(self) -> None:
         super().__init__(NODE)
-        self.parameters = NodeParameters(self, PACKAGE, NODE, SETTINGS, build_config)
+        self.parameters = NodeParameters(self, PACKAGE, NODE, checked)
         config = self.parameters.config
         self.time_mode = config.time_mode
         world = SimWorld(timestep=1.0 / config.rate_hz, gui=config.gui,
-                         with_belt=config.with_belt, noise=config.noise)
+                         with_belt=config.with_belt, noise=sensor_noise(config))
         self.world = world
         world.reset(self._truth_from_parameters())
         self.joint_names = list(world.robot_config.joint_names)
         self._lower = world.robot_config.urdf_limits.lower
         self._upper = world.robot_config.urdf_limits.upper
 
-        self.joint_state_publisher = self.create_publisher(JointState, JOINT_STATE_TOPIC,
-                                                           STATE_PUBLISHER_QOS)
-        self.handle_publisher = self.create_publisher(WrenchStamped, HANDLE_WRENCH_TOPIC,
-                                                      STATE_PUBLISHER_QOS)
-        self.wrench_publisher = self.create_publisher(WrenchStamped, WRENCH_TOPIC,
-                                                      STATE_PUBLISHER_QOS)
-        self.clock_publisher = self.create_publisher(Clock, '/clock', STATE_PUBLISHER_QOS)
-        self.belt_state_publisher = self.create_publisher(Vector3Stamped, BELT_STATE_TOPIC,
-                                                          STATE_PUBLISHER_QOS)
-        self.marker_publisher = self.create_publisher(MarkerArray, BELT_MARKERS_TOPIC, 10)
-        self.pulley_publisher = self.create_publisher(PoseArray, PULLEY_POSES_TOPIC,
-                                                      LATCHED_QOS)
-        self.truth_publisher = self.create_publisher(String, TRUTH_TOPIC, LATCHED_QOS)
-        self.target_pulley_publisher = self.create_publisher(PoseStamped, TARGET_PULLEY_TOPIC,
-                                                             LATCHED_QOS)
-        self.diagnostics_publisher = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.held_publisher = self.create_publisher(Clock, HELD_TOPIC, LATCHED_QOS)
+        self.publications = SimPublishers(self)
         self._announced_hold_ns = -1  # sim time of the last hold said on /sim/held
         # Taken by the physics thread itself (belt_common.inbox), not by the executor.
         self._commands = Inbox(self)
@@ -149,8 +125,7 @@ class SimNode(AnsweringNode):
                        'commands_applied': 0, 'commands_rejected': 0, 'human_wrenches': 0,
                        'resets': 0}
         self._controller_present = False
-        self._rate_window = (time.monotonic(), 0)
-        self._real_time_factor = 0.0
+        self._real_time_factor = RealTimeFactor(world.timestep)
         self._state_writer = StepStateWriter(self.joint_names, world.robot_config.tool_frame,
                                              world.robot_config.base_frame)
         self._state: dict[str, bytes] = {}  # the state published last, as CDR bytes by topic
@@ -172,7 +147,7 @@ class SimNode(AnsweringNode):
         config = self.parameters.config
         board = self.world.nominal_board
         return (nominal_truth(board) if config.seed < 0
-                else sample_truth(board, config.seed, config.randomisation))
+                else sample_truth(board, config.seed, randomisation(config)))
 
     # --- inputs --------------------------------------------------------------------------
     def _on_command(self, message: Float64MultiArray) -> None:
@@ -201,10 +176,8 @@ class SimNode(AnsweringNode):
         self.get_logger().warn(text, throttle_duration_sec=1.0)  # (a reply all the same)
 
     def _on_human_wrench(self, message: WrenchStamped) -> None:
-        force = np.array([message.wrench.force.x, message.wrench.force.y,
-                          message.wrench.force.z])
-        torque = np.array([message.wrench.torque.x, message.wrench.torque.y,
-                           message.wrench.torque.z])
+        force, torque = (np.array([vector.x, vector.y, vector.z]) for vector in
+                         (message.wrench.force, message.wrench.torque))
         if not (np.all(np.isfinite(force)) and np.all(np.isfinite(torque))):
             self.get_logger().warn('ignoring /human/wrench with NaN', throttle_duration_sec=1.0)
             return
@@ -264,7 +237,7 @@ class SimNode(AnsweringNode):
             metrics = self.world.evaluate(self.parameters.config.tension_limit)
         metrics['lockstep_misses'] = self._stats['lockstep_misses']
         metrics['human_lockstep_misses'] = self._stats['human_lockstep_misses']
-        metrics.update(self._recorder_statistics())
+        metrics.update(recorder_statistics(self._recorder_hold))
         metrics['time_mode'] = self.time_mode
         response.success = bool(metrics['success'])
         response.message = json.dumps(metrics)
@@ -388,21 +361,14 @@ class SimNode(AnsweringNode):
                                                reading.velocity, reading.effort, measured,
                                                handle_force, belt_values)
         if markers is not None:
-            self.marker_publisher.publish(markers)
+            self.publications.markers.publish(markers)
         self._send_state()
         return step
 
     def _send_state(self) -> None:
-        """Publish the state last written: /clock, the wrenches, the belt's, and last the
-        joint state (a lockstep controller steps on it, the step's other inputs sent).
-        Again for a controller that joined late: the same bytes, the same stamps."""
-        state = self._state
-        self.clock_publisher.publish(state['clock'])
-        self.wrench_publisher.publish(state['wrench'])
-        self.handle_publisher.publish(state['handle'])
-        if 'belt' in state:
-            self.belt_state_publisher.publish(state['belt'])
-        self.joint_state_publisher.publish(state['joints'])
+        """Publish the state last written; again for a controller that joined late: the
+        same bytes, the same stamps."""
+        self.publications.send_state(self._state)
 
     def _apply_inputs(self) -> None:
         """The inputs of the step about to be taken: the newest command, the push due at its
@@ -416,7 +382,8 @@ class SimNode(AnsweringNode):
             self._stats['commands_applied'] += 1
         push = self._pushes.due(after, seconds_to_nanoseconds(config.human_wrench_timeout))
         self.world.set_external_wrench(*(push or (np.zeros(3), np.zeros(3))))
-        if max(before, self._reset_ns) < seconds_to_nanoseconds(config.release_at) <= after:
+        release_ns = seconds_to_nanoseconds(config.schedule.release_at)
+        if max(before, self._reset_ns) < release_ns <= after:
             self.world.release()
 
     def _holding_until_reset(self) -> bool:
@@ -428,7 +395,7 @@ class SimNode(AnsweringNode):
         or until the first reset (`hold_until_reset`, once a controller in fast mode has
         answered the start state); None when it steps on. Read in one lock with the
         schedule, so a reset cannot slip in between."""
-        hold_at = seconds_to_nanoseconds(self.parameters.config.hold_at)
+        hold_at = seconds_to_nanoseconds(self.parameters.config.schedule.hold_at)
         with self._world_lock:
             now_ns = self._total_steps * self._step_ns
             if self._holding_until_reset():
@@ -442,7 +409,7 @@ class SimNode(AnsweringNode):
         """Once for each hold: its sim time on /sim/held (latched)."""
         if held_ns != self._announced_hold_ns:  # only the physics thread gets here
             self._announced_hold_ns = held_ns
-            self.held_publisher.publish(Clock(clock=time_message(held_ns)))
+            self.publications.held.publish(Clock(clock=time_message(held_ns)))
 
     def _wait_for_push(self) -> None:
         """Fast mode, once a person pushes: every push due by the next step."""
@@ -481,26 +448,13 @@ class SimNode(AnsweringNode):
             truth = self.world.truth.to_dict()
             poses = self.world.pulley_poses()
             reset_ns = self._reset_ns
-        truth['pulley_order'] = list(poses)
-        self.truth_publisher.publish(String(data=json.dumps(truth)))
-        message = PoseArray()
-        message.header.frame_id = self.world.robot_config.base_frame
-        message.header.stamp = self.get_clock().now().to_msg()
-        message.poses = [matrix_to_pose(pose) for pose in poses.values()]
-        self.pulley_publisher.publish(message)
-        # Stamped with the reset's sim time: a client knows the measurement is this episode's.
-        target = PoseStamped()
-        target.header.frame_id = self.world.robot_config.base_frame
-        target.header.stamp = time_message(reset_ns)
-        target.pose = matrix_to_pose(poses[self.world.board.target])
-        self.target_pulley_publisher.publish(target)
+        self.publications.send_latched(latched_messages(truth, poses, self.world.board.target,
+                                    self.world.robot_config.base_frame,
+                                    self.get_clock().now().to_msg(), reset_ns))
 
     def _publish_diagnostics(self) -> None:
-        now, steps = time.monotonic(), self._total_steps
-        began, began_steps = self._rate_window
-        if now > began:
-            self._real_time_factor = (steps - began_steps) * self.world.timestep / (now - began)
-        self._rate_window = (now, steps)
+        steps = self._total_steps
+        real_time_factor = self._real_time_factor.update(steps)
         with self._world_lock:
             tension = self.world.belt.tension() if self.world.belt is not None else 0.0
             holding = self.world.holding
@@ -508,32 +462,11 @@ class SimNode(AnsweringNode):
             fault = self.world.fault
         values = {'time_mode': self.time_mode, 'sim_time_s': f'{steps * self.world.timestep:.3f}',
                   'episode_time_s': f'{episode:.3f}',
-                  'real_time_factor': f'{self._real_time_factor:.2f}',
+                  'real_time_factor': f'{real_time_factor:.2f}',
                   'controller_in_lockstep': str(self._controller_present),
-                  'belt_tension_n': f'{tension:.3f}', 'holding_belt': str(holding),
-                  'simulation_fault': fault or '',
-                  **{name: str(value) for name, value in self._stats.items()},
-                  **{name: str(value) for name, value in self._recorder_statistics().items()}}
-        level = DiagnosticStatus.OK
-        message = 'running'
-        if self._stats['lockstep_misses']:
-            level, message = DiagnosticStatus.WARN, 'commands missed the lockstep'
-        if self._recorder_hold.timeouts:
-            level, message = DiagnosticStatus.WARN, 'a recorder stopped reporting its progress'
-        if fault is not None:
-            level, message = DiagnosticStatus.ERROR, f'simulation fault: {fault}'
-        status = DiagnosticStatus(level=level, name='sim: physics', message=message,
-                                  hardware_id='pybullet',
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_publisher.publish(array)
-
-    def _recorder_statistics(self) -> dict:
-        hold = self._recorder_hold
-        return {'recorder_waits': hold.waits, 'recorder_wait_s': round(hold.waited_s, 4),
-                'recorder_longest_wait_s': round(hold.longest_s, 4),
-                'recorder_timeouts': hold.timeouts}
+                  'belt_tension_n': f'{tension:.3f}', 'holding_belt': str(holding)}
+        self.publications.diagnostics.publish(physics_diagnostics(
+            values, self._stats, self._recorder_hold, fault, self.get_clock().now().to_msg()))
 
     def destroy_node(self) -> None:
         self._stop.set()
