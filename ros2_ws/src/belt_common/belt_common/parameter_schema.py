@@ -49,6 +49,7 @@ BUILT_IN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 GENERATOR = 'python -m belt_common.parameter_schema --write'
 SCHEMA_DIR, DEFAULTS_DIR = 'parameters', 'config'
 REFERENCE = Path('docs', 'PARAMETERS.md')
+LINE_LENGTH = 100  # of a generated defaults file
 
 
 @dataclass(frozen=True)
@@ -189,7 +190,14 @@ class NodeSchema:
                 if written[:depth + 1] != groups[:depth + 1]:
                     lines.append('    ' + '  ' * depth + f'{group}:')
             written = groups
-            lines.append('    ' + '  ' * len(groups) + f'{leaf}: {_yaml_value(spec.default)}')
+            indent = '    ' + '  ' * len(groups)
+            value = _yaml_value(spec.default)
+            if spec.is_array and len(indent + leaf + value) > LINE_LENGTH - 2:
+                # One element a line: a long flow list past the line's end is hard to read.
+                lines.append(f'{indent}{leaf}:')
+                lines += [f'{indent}  - {_yaml_value(item)}' for item in spec.default]
+            else:
+                lines.append(f'{indent}{leaf}: {value}')
         return '\n'.join(lines) + '\n'
 
     @property

@@ -38,13 +38,13 @@ planner:
       max_penalty_increases: 5
       max_iterations: 50
       min_approx_improve: 0.0001
+    waypoints:
+      angle_tolerance: 0.1
+      radius_tolerance: 0.001
+      height_tolerance: 0.001
     batch:
       count: 100
       seed: 0
       workers: 2
       output_dir: offline_paths
       start: current
-    waypoints:
-      angle_tolerance: 0.1
-      radius_tolerance: 0.001
-      height_tolerance: 0.001

@@ -1,6 +1,6 @@
-# The parameters of node `planner`, declared once (generate_parameter_library's layout; read by
-# belt_common.parameter_schema). config/planner.yaml and docs/PARAMETERS.md are generated from
-# this file: `python -m belt_common.parameter_schema --write`.
+# Node `planner`'s parameters, declared once (generate_parameter_library's layout,
+# read by belt_common.parameter_schema). config/planner.yaml and docs/PARAMETERS.md
+# are generated from it: `python -m belt_common.parameter_schema --write`.
 planner:
   path:
     timesteps:
@@ -24,8 +24,8 @@ planner:
     length_weight:
       type: double
       default_value: 10000.0
-      description: 'weight of the joint path length cost: weight x the sum of squared joint steps
-        (problem.py)'
+      description: 'weight of the joint path length cost: weight x the sum of squared
+        joint steps (problem.py)'
       validation:
         bounds<>: [0.001, 1000000000.0]
   force:
@@ -45,8 +45,8 @@ planner:
     k:
       type: double
       default_value: 1500.0
-      description: N/m^beta, Hunt-Crossley stiffness (F = k d^beta + lam d^beta d_dot; `identify`
-        writes this section)
+      description: N/m^beta, Hunt-Crossley stiffness (F = k d^beta + lam d^beta d_dot;
+        `identify` writes this section)
       validation:
         bounds<>: [1.0e-06, 1000000000.0]
     beta:
@@ -174,6 +174,29 @@ planner:
       description: 'convergence: least model improvement worth another step'
       validation:
         bounds<>: [1.0e-12, 1.0]
+  waypoints:
+    angle_tolerance:
+      type: double
+      default_value: 0.1
+      description: rad, how far round the target pulley a waypoint may lie from its seating
+        via point (the task's via points, task_board.yaml task.seating_motion, move with
+        the target pulley; a batch path draws each waypoint in this box, a plan takes
+        the point of it nearest the via point that the belt model passes in the force
+        band; the last via point, the goal, is not moved)
+      validation:
+        bounds<>: [0.0, 0.5]
+    radius_tolerance:
+      type: double
+      default_value: 0.001
+      description: m, how far from the via point radially (from the target axis)
+      validation:
+        bounds<>: [0.0, 0.01]
+    height_tolerance:
+      type: double
+      default_value: 0.001
+      description: m, how far from the via point in height (above the groove plane)
+      validation:
+        bounds<>: [0.0, 0.01]
   batch:
     count:
       type: int
@@ -202,33 +225,9 @@ planner:
     start:
       type: string
       default_value: current
-      description: 'where `~/generate`''s paths start: the robot''s current configuration, or
-        its home (the experiment''s start, the same to the bit in every run, so a rerun plans
-        the same paths)'
+      description: 'where `~/generate`''s paths start: the robot''s current configuration,
+        or its home (the experiment''s start, the same to the bit in every run, so a rerun
+        plans the same paths)'
       validation:
-        one_of<>:
-        - [current, home]
+        one_of<>: [[current, home]]
         not_empty<>: []
-  waypoints:
-    angle_tolerance:
-      type: double
-      default_value: 0.1
-      description: rad, how far round the target pulley a waypoint may lie from its seating via
-        point (the task's via points, task_board.yaml task.seating_motion, move with the target
-        pulley; a batch path draws each waypoint in this box, a plan takes the point of it nearest
-        the via point that the belt model passes in the force band; the last via point, the goal,
-        is not moved)
-      validation:
-        bounds<>: [0.0, 0.5]
-    radius_tolerance:
-      type: double
-      default_value: 0.001
-      description: m, how far from the via point radially (from the target axis)
-      validation:
-        bounds<>: [0.0, 0.01]
-    height_tolerance:
-      type: double
-      default_value: 0.001
-      description: m, how far from the via point in height (above the groove plane)
-      validation:
-        bounds<>: [0.0, 0.01]

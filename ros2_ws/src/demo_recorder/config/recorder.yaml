@@ -4,7 +4,15 @@
 # every parameter's type, range and description: docs/PARAMETERS.md.
 recorder:
   ros__parameters:
-    topics: [/joint_states, /force_torque_sensor_broadcaster/wrench, /hybrid_controller/tool_pose, /planner/path, /planner/trajectory, /hybrid_controller/correction, /human/wrench, /clock]
+    topics:
+      - /joint_states
+      - /force_torque_sensor_broadcaster/wrench
+      - /hybrid_controller/tool_pose
+      - /planner/path
+      - /planner/trajectory
+      - /hybrid_controller/correction
+      - /human/wrench
+      - /clock
     output_dir: demos
     flush_period: 0.5
     queue_depth: 5000
@@ -13,6 +21,6 @@ recorder:
     episode:
       path_id: ''
       operator: ''
+      seed: -1
       outcome: ''
       notes: ''
-      seed: -1

@@ -1,8 +1,12 @@
-# The parameters of node `player`, declared once (generate_parameter_library's layout; read by
-# belt_common.parameter_schema). config/player.yaml and docs/PARAMETERS.md are generated from
-# this file: `python -m belt_common.parameter_schema --write`.
+# Node `player`'s parameters, declared once (generate_parameter_library's layout,
+# read by belt_common.parameter_schema). config/player.yaml and docs/PARAMETERS.md
+# are generated from it: `python -m belt_common.parameter_schema --write`.
 player:
-  bag: {type: string, default_value: '', description: bag directory or .mcap file to play, read_only: true}
+  bag:
+    type: string
+    default_value: ''
+    description: bag directory or .mcap file to play
+    read_only: true
   rate:
     type: double
     default_value: 1.0
@@ -10,7 +14,11 @@ player:
     read_only: true
     validation:
       bounds<>: [0.01, 100.0]
-  loop: {type: bool, default_value: false, description: start again at the end, read_only: true}
+  loop:
+    type: bool
+    default_value: false
+    description: start again at the end
+    read_only: true
   start_offset:
     type: double
     default_value: 0.0
@@ -26,8 +34,8 @@ player:
   clock_hz:
     type: double
     default_value: 0.0
-    description: 'publish /clock with the bag time at this rate (0: off; a recorded /clock is
-      then not played)'
+    description: 'publish /clock with the bag time at this rate (0: off; a recorded /clock
+      is then not played)'
     read_only: true
     validation:
       bounds<>: [0.0, 1000.0]

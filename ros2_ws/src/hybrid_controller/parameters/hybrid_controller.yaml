@@ -1,6 +1,6 @@
-# The parameters of node `hybrid_controller`, declared once (generate_parameter_library's layout; read by
-# belt_common.parameter_schema). config/hybrid_controller.yaml and docs/PARAMETERS.md are generated from
-# this file: `python -m belt_common.parameter_schema --write`.
+# Node `hybrid_controller`'s parameters, declared once (generate_parameter_library's layout,
+# read by belt_common.parameter_schema). config/hybrid_controller.yaml and docs/PARAMETERS.md
+# are generated from it: `python -m belt_common.parameter_schema --write`.
 hybrid_controller:
   loop:
     rate_hz:
@@ -13,25 +13,27 @@ hybrid_controller:
     realtime_priority:
       type: int
       default_value: 0
-      description: 'SCHED_FIFO priority of the loop thread, the node''s other threads just below
-        (0: normal scheduling; docs/HYBRID_CONTROLLER.md, "Real-time settings"; warns and is skipped
-        where the system refuses it; bench/controller.py runs with 80)'
+      description: 'SCHED_FIFO priority of the loop thread, the node''s other threads
+        just below (0: normal scheduling; docs/HYBRID_CONTROLLER.md, "Real-time settings";
+        warns and is skipped where the system refuses it; bench/controller.py runs with
+        80)'
       read_only: true
       validation:
         bounds<>: [0, 98]
     cpu:
       type: int
       default_value: -1
-      description: 'CPU the loop thread runs on, the node''s other threads kept off it (-1: any;
-        best an isolated one, isolcpus=)'
+      description: 'CPU the loop thread runs on, the node''s other threads kept off it
+        (-1: any; best an isolated one, isolcpus=)'
       read_only: true
       validation:
         bounds<>: [-1, 1023]
     cpu_dma_latency_us:
       type: int
       default_value: -1
-      description: 'wake-up latency (us) requested of every CPU while the node runs, through /dev/cpu_dma_latency:
-        keeps every CPU out of idle states slower to leave (-1: no request)'
+      description: 'wake-up latency (us) requested of every CPU while the node runs, through
+        /dev/cpu_dma_latency: keeps every CPU out of idle states slower to leave (-1:
+        no request)'
       read_only: true
       validation:
         bounds<>: [-1, 100000]
@@ -41,15 +43,24 @@ hybrid_controller:
       description: publish tool pose and correction every Nth cycle
       validation:
         bounds<>: [1, 100]
-    auto_start: {type: bool, default_value: true, description: follow each new reference on arrival}
-    require_wrench: {type: bool, default_value: true, description: hold while the wrench is stale}
-    tare_on_start: {type: bool, default_value: true, description: take the wrench bias at each
-        start}
+    auto_start:
+      type: bool
+      default_value: true
+      description: follow each new reference on arrival
+    require_wrench:
+      type: bool
+      default_value: true
+      description: hold while the wrench is stale
+    tare_on_start:
+      type: bool
+      default_value: true
+      description: take the wrench bias at each start
   topics:
     reference:
       type: string
       default_value: /planner/trajectory
-      description: 'reference topic: what to follow (/policy_server/trajectory for the policy)'
+      description: 'reference topic: what to follow (/policy_server/trajectory for the
+        policy)'
       read_only: true
       validation:
         not_empty<>: []
@@ -59,8 +70,7 @@ hybrid_controller:
       description: trajectory (JointTrajectory) or path (nav_msgs/Path)
       read_only: true
       validation:
-        one_of<>:
-        - [trajectory, path]
+        one_of<>: [[trajectory, path]]
         not_empty<>: []
     wrench:
       type: string
@@ -72,9 +82,9 @@ hybrid_controller:
     guidance:
       type: string
       default_value: none
-      description: 'guidance handle WrenchStamped topic (base_link or tool0 frame) the admittance
-        acts on, so it acts on the person''s push alone while the wrist wrench still serves the
-        force axes and safety (''none'': the wrist wrench)'
+      description: 'guidance handle WrenchStamped topic (base_link or tool0 frame) the
+        admittance acts on, so it acts on the person''s push alone while the wrist wrench
+        still serves the force axes and safety (''none'': the wrist wrench)'
       read_only: true
       validation:
         not_empty<>: []
@@ -82,8 +92,8 @@ hybrid_controller:
     selection:
       type: int_array
       default_value: [1, 1, 1]
-      description: 1 = position axis (with admittance), 0 = force axis (x, y, z of the task frame,
-        which is the base frame)
+      description: 1 = position axis (with admittance), 0 = force axis (x, y, z of the
+        task frame, which is the base frame)
       validation:
         element_bounds<>: [0, 1]
         fixed_size<>: [3]
@@ -98,8 +108,8 @@ hybrid_controller:
     mass:
       type: double_array
       default_value: [10.0, 10.0, 10.0]
-      description: 'admittance mass per axis (kg): M x_dd + D x_d + K x = F_ext on the position
-        axes'
+      description: 'admittance mass per axis (kg): M x_dd + D x_d + K x = F_ext on the
+        position axes'
       validation:
         element_bounds<>: [0.01, 1000.0]
         fixed_size<>: [3]
@@ -127,9 +137,9 @@ hybrid_controller:
     kp:
       type: double_array
       default_value: [0.0001, 0.0001, 0.0001]
-      description: force regulation, proportional (m/s per N); the arm is about 1e5 N/m stiff
-        at the tool, so kp x 1e5 = 10 1/s stays well below the servo's and the wrench filter's
-        bandwidth
+      description: force regulation, proportional (m/s per N); the arm is about 1e5 N/m
+        stiff at the tool, so kp x 1e5 = 10 1/s stays well below the servo's and the wrench
+        filter's bandwidth
       validation:
         element_bounds<>: [0.0, 1.0]
         fixed_size<>: [3]
@@ -143,8 +153,8 @@ hybrid_controller:
     integral_limit:
       type: double
       default_value: 0.5
-      description: 'clamp of the force integral (N s): ki x 0.5 N s = 0.5 mm/s of approach from
-        the integral'
+      description: 'clamp of the force integral (N s): ki x 0.5 N s = 0.5 mm/s of approach
+        from the integral'
       validation:
         bounds<>: [0.001, 1000.0]
   motion:

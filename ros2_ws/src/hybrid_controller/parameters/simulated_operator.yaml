@@ -1,20 +1,20 @@
-# The parameters of node `simulated_operator`, declared once (generate_parameter_library's layout; read by
-# belt_common.parameter_schema). config/simulated_operator.yaml and docs/PARAMETERS.md are generated from
-# this file: `python -m belt_common.parameter_schema --write`.
+# Node `simulated_operator`'s parameters, declared once (generate_parameter_library's layout,
+# read by belt_common.parameter_schema). config/simulated_operator.yaml and docs/PARAMETERS.md
+# are generated from it: `python -m belt_common.parameter_schema --write`.
 simulated_operator:
   stiffness:
     type: double
     default_value: 400.0
-    description: 'N/m, how firmly the hand pulls the tool to where the person wants it (400: a
-      relaxed human arm guiding a tool)'
+    description: 'N/m, how firmly the hand pulls the tool to where the person wants it
+      (400: a relaxed human arm guiding a tool)'
     read_only: true
     validation:
       bounds<>: [0.0, 10000.0]
   integral_gain:
     type: double
     default_value: 1500.0
-    description: 'N/(m s), how the push grows while the tool stays off: the person keeps pushing
-      until it is right'
+    description: 'N/(m s), how the push grows while the tool stays off: the person keeps
+      pushing until it is right'
     read_only: true
     validation:
       bounds<>: [0.0, 100000.0]
@@ -70,23 +70,24 @@ simulated_operator:
   ease_from:
     type: double
     default_value: 28.0
-    description: 'N of belt tension above which the person eases off (correcting intention; 28:
-      70 % of the 40 N limit)'
+    description: 'N of belt tension above which the person eases off (correcting intention;
+      28: 70 % of the 40 N limit)'
     read_only: true
     validation:
       bounds<>: [0.0, 500.0]
   ease_gain:
     type: double
     default_value: 0.0003
-    description: m the person gives way towards the other pulley per N of tension above ease_from
+    description: m the person gives way towards the other pulley per N of tension above
+      ease_from
     read_only: true
     validation:
       bounds<>: [0.0, 0.01]
   lookahead:
     type: double
     default_value: 0.012
-    description: m along what works the person looks ahead of where the reference was (correcting
-      intention)
+    description: m along what works the person looks ahead of where the reference was
+      (correcting intention)
     read_only: true
     validation:
       bounds<>: [0.001, 0.1]
@@ -107,30 +108,31 @@ simulated_operator:
   stale_after:
     type: double
     default_value: 0.1
-    description: s without a correction from the controller after which the person lets go (the
-      robot is not following)
+    description: s without a correction from the controller after which the person lets
+      go (the robot is not following)
     validation:
       bounds<>: [0.01, 10.0]
   intention:
     type: string
     default_value: correcting
-    description: 'what the person wants: ''correcting'' (the path corrected onto what works on
-      the real board, easing off as the belt pulls), ''seating'' (the task''s whole seating motion
-      round the real pulley, paced by the reference) or ''offset'' (the path shifted onto the
-      real pulley near it)'
+    description: 'what the person wants: ''correcting'' (the path corrected onto what
+      works on the real board, easing off as the belt pulls), ''seating'' (the task''s
+      whole seating motion round the real pulley, paced by the reference) or ''offset''
+      (the path shifted onto the real pulley near it)'
     read_only: true
     validation:
-      one_of<>:
-      - [correcting, seating, offset]
+      one_of<>: [[correcting, seating, offset]]
       not_empty<>: []
   topics:
     reference:
       type: string
       default_value: /planner/path
-      description: 'the path (nav_msgs/Path) the controller follows: its duration paces the seating
-        intention'
+      description: 'the path (nav_msgs/Path) the controller follows: its duration paces
+        the seating intention'
       read_only: true
       validation:
         not_empty<>: []
-  enabled: {type: bool, default_value: true, description: 'false: the person keeps their hands
-      off (an uncorrected run)'}
+  enabled:
+    type: bool
+    default_value: true
+    description: 'false: the person keeps their hands off (an uncorrected run)'

@@ -1,6 +1,6 @@
-# The parameters of node `teleop`, declared once (generate_parameter_library's layout; read by
-# belt_common.parameter_schema). config/teleop.yaml and docs/PARAMETERS.md are generated from
-# this file: `python -m belt_common.parameter_schema --write`.
+# Node `teleop`'s parameters, declared once (generate_parameter_library's layout,
+# read by belt_common.parameter_schema). config/teleop.yaml and docs/PARAMETERS.md
+# are generated from it: `python -m belt_common.parameter_schema --write`.
 teleop:
   force:
     type: double
