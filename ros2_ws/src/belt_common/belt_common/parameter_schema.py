@@ -326,11 +326,10 @@ def load_params(package: str, node: str, overrides: Mapping[str, Any] | None = N
     if path is not None:
         values = {name: value for name, value in read_parameter_file(path, node).items()
                   if name not in BUILT_IN_PARAMETERS}
-        for name in values:
-            if name not in schema.parameters:
-                raise schema.unknown(name, path)
-    return schema.params({**values, **(overrides or {})},
-                         path if path is not None and not overrides else None)
+    params = schema.params(values, path)
+    if overrides:
+        params = schema.params({**params.flat(), **overrides}, f'overrides of {node}')
+    return params
 
 
 def closest_name(name: str, names: Iterable[str]) -> str | None:
