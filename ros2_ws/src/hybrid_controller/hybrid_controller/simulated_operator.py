@@ -1,4 +1,4 @@
-"""Node `operator`: the simulated person who corrects the path by pushing the tool.
+"""Node `simulated_operator`: the simulated person who corrects the path by pushing the tool.
 
 It reads the simulator's truth (`/sim/truth`, for the target pulley's real offset), the
 measured tool pose, the controller's live correction (so it sees the reference as tool
@@ -18,10 +18,9 @@ are ample for the subscriptions to match), so a cell's uncorrected episodes do n
 a person who keeps their hands off, and the fast lockstep does not wait for their pushes.
 Those three inputs are taken by a thread of the node's own (`belt_common.inbox`), which
 also acts and pushes on sim time; the executor keeps the truth, the reference, the
-parameters and the wall clock's timer. Half of the operator's CPU had gone to the executor
-waking for each of the 1500 samples a second of sim time. The thread takes them as CDR bytes,
-and the push and intended correction go out so (`belt_common.serialized`): rclpy's
-message objects cost a third of what was left.
+parameters and the wall clock's timer (the executor would wake for each of the 1500 samples
+a second of sim time). The thread takes them as CDR bytes, and the push and intended
+correction go out so (`belt_common.serialized`), without rclpy's message objects.
 
 On the wall clock it acts `rate_hz` times a second on the newest of what it sees. On sim
 time (`use_sim_time`, the simulator's fast lockstep) it acts at every tick of

@@ -29,8 +29,8 @@ waits for the episode's end without hearing every /clock. With `hold_until_reset
 no step before the first `~/reset`: in fast mode it offers its start state as after a reset
 and, once a controller has answered it (the two in lockstep), holds at sim time 0 and says
 so the same way; in real time it holds at once. A client that resets before each episode,
-as the experiment's cells do, gets no steps that nobody uses (a cell's lockstep had run for
-1-3 s before its first episode, taking the CPU from another cell still starting).
+as the experiment's cells do, gets no steps that nobody uses (which would take the CPU from
+another cell still starting).
 """
 
 from __future__ import annotations
