@@ -66,21 +66,10 @@ class SafetyMonitor:
                    require_wrench: bool = True) -> str | None:
         """The reason to hold because an input is missing or stale, or None (a stamp is
         None until its input first arrives)."""
-        if joint_stamp is None:
-            return 'no joint state received'
-        age = now - joint_stamp
-        if age > self.limits.joint_state_timeout:
-            return (f'joint state is {age * 1000:.1f} ms old (limit '
-                    f'{self.limits.joint_state_timeout * 1000:.0f} ms)')
-        if not require_wrench:
-            return None
-        if wrench_stamp is None:
-            return 'no wrench received'
-        age = now - wrench_stamp
-        if age > self.limits.wrench_timeout:
-            return (f'wrench is {age * 1000:.1f} ms old (limit '
-                    f'{self.limits.wrench_timeout * 1000:.0f} ms)')
-        return None
+        problem = staleness('joint state', joint_stamp, now, self.limits.joint_state_timeout)
+        if problem is not None or not require_wrench:
+            return problem
+        return staleness('wrench', wrench_stamp, now, self.limits.wrench_timeout)
 
     def check_wrench(self, external_wrench: np.ndarray) -> str | None:
         if (np.abs(external_wrench) > self.limits.wrench_limit).any():  # every cycle: cheap
@@ -101,3 +90,13 @@ class SafetyMonitor:
             return (f'{what} jumps {step * 1000:.1f} mm (limit '
                     f'{self.limits.max_reference_jump * 1000:.0f} mm)')
         return None
+
+
+def staleness(what: str, stamp: float | None, now: float, limit: float) -> str | None:
+    """Why an input stamped `stamp` (None: never received) is too old at `now`, or None."""
+    if stamp is None:
+        return f'no {what} received'
+    age = now - stamp
+    if age > limit:
+        return f'{what} is {age * 1000:.1f} ms old (limit {limit * 1000:.0f} ms)'
+    return None
