@@ -29,6 +29,9 @@ source_hash=$(cd ros2_ws && find src -type f -not -path '*/__pycache__/*' -not -
   | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
 if [ "$(cat ros2_ws/install/.source.sha256 2>/dev/null || true)" != "$source_hash" ]; then
   echo "[setup] colcon build (ros2_ws)"
+  # From scratch (about 15 s): colcon never removes what a package no longer installs, so a
+  # renamed module or console script would stay importable and runnable from the old tree.
+  rm -rf ros2_ws/build ros2_ws/install
   # setuptools' deprecation notices for `setup.py install` are noise here: colcon drives it.
   (cd ros2_ws && PATH="$venv/bin:$PATH" PYTHONWARNINGS=ignore "$venv/bin/colcon" build \
     --event-handlers console_cohesion- summary+)
