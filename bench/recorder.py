@@ -7,7 +7,7 @@
    same run.
 2. A lockstep episode: the sim in fast mode (belt off: its fastest pace) in lockstep with
    the hybrid controller, the recorder on sim time with the experiment's topics, 60 s of
-   sim time (bench/lockstep_episode.py), optionally with `--load N` busy processes.
+   sim time (belt_bringup.lockstep_episode), optionally with `--load N` busy processes.
 
     python bench/recorder.py [--json PATH] [--duration 60] [--rate 500]
         [--lockstep-duration 60] [--load 0]

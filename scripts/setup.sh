@@ -25,18 +25,27 @@ fi
 
 # The build is redone when any file under ros2_ws/src changed (content hash), so the
 # install tree never lags the sources.
-source_hash=$(cd ros2_ws && find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' -print0 \
-  | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+source_files=$(cd ros2_ws && find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' \
+  | LC_ALL=C sort)
+source_hash=$(cd ros2_ws && printf '%s\n' "$source_files" | tr '\n' '\0' | xargs -0 sha256sum \
+  | sha256sum | cut -d' ' -f1)
 if [ "$(cat ros2_ws/install/.source.sha256 2>/dev/null || true)" != "$source_hash" ]; then
+  # colcon never removes what a package no longer installs: after a source file was removed
+  # or renamed (a module, and the console script named after it) the build starts from
+  # scratch, so the old name does not stay importable and runnable. Otherwise it is
+  # incremental, and a running node's files are replaced, never missing.
+  if [ -f ros2_ws/install/.source.files ] && [ -n "$(LC_ALL=C comm -23 \
+      ros2_ws/install/.source.files <(printf '%s\n' "$source_files"))" ]; then
+    echo "[setup] a source file was removed or renamed: building ros2_ws from scratch"
+    rm -rf ros2_ws/build ros2_ws/install
+  fi
   echo "[setup] colcon build (ros2_ws)"
-  # From scratch (about 15 s): colcon never removes what a package no longer installs, so a
-  # renamed module or console script would stay importable and runnable from the old tree.
-  rm -rf ros2_ws/build ros2_ws/install
   # setuptools' deprecation notices for `setup.py install` are noise here: colcon drives it.
   (cd ros2_ws && PATH="$venv/bin:$PATH" PYTHONWARNINGS=ignore "$venv/bin/colcon" build \
     --event-handlers console_cohesion- summary+)
   test -f ros2_ws/install/setup.bash || { echo "[setup] colcon build failed" >&2; exit 1; }
   echo "$source_hash" > ros2_ws/install/.source.sha256
+  printf '%s\n' "$source_files" > ros2_ws/install/.source.files
 else
   echo "[setup] workspace build up to date"
 fi

@@ -246,7 +246,7 @@ OPERATOR_INPUTS = ('/hybrid_controller/tool_pose', '/hybrid_controller/correctio
 
 
 def operator_inputs(node) -> int:
-    """How many of OPERATOR_INPUTS the operator node subscribes to."""
+    """How many of OPERATOR_INPUTS the simulated_operator subscribes to."""
     return sum(any(info.node_name == 'simulated_operator'
                    for info in node.get_subscriptions_info_by_topic(topic))
                for topic in OPERATOR_INPUTS)

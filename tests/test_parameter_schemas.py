@@ -130,7 +130,6 @@ def test_the_generated_files_of_the_source_tree_are_current():
     stale = [str(path.relative_to(ROOT)) for path, text in generated_files(ROOT).items()
              if not path.is_file() or path.read_text() != text]
     assert stale == [], 'run `python -m belt_common.parameter_schema --write`'
-    assert (ROOT / 'docs' / 'PARAMETERS.md') in generated_files(ROOT)
 
 
 def test_the_installed_schemas_are_the_source_ones():

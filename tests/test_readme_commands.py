@@ -161,16 +161,3 @@ def test_an_undeclared_parameter_file_entry_is_one_warning(ros_node, tmp_path):
         assert node.stop() == 0, log.read_text()
     warnings = [line for line in log.read_text().splitlines() if 'is not a parameter' in line]
     assert len(warnings) == 1 and "'time_mode'" in warnings[0]
-
-
-def test_every_installed_parameter_file_is_what_its_node_declares():
-    from belt_common.parameter_schema import defaults_file, installed_schemas
-    schemas = installed_schemas()
-    assert {'sim', 'hybrid_controller', 'simulated_operator', 'teleop', 'planner', 'recorder',
-            'player', 'policy_server'} <= set(schemas)
-    for node, schema in schemas.items():
-        given = read_parameter_file(defaults_file(schema.package, node), node)
-        # Every parameter, nothing else, each the schema's default.
-        assert schema.params(given).flat() == schema.params().flat(), node
-        assert set(given) == set(schema.parameters), node
-        assert all(spec.description for spec in schema.parameters.values()), node

@@ -2,7 +2,7 @@
 a replay at the recorded pace, a real-time loss reported.
 
 The sim (fast mode), the controller (use_sim_time, in lockstep with it) and the recorder
-run as their own processes (bench/lockstep_episode.py). The recorder is loaded on purpose:
+run as their own processes (belt_bringup.lockstep_episode). The recorder is loaded on purpose:
 its writer thread stalls for a second before every flush (the recorder's test hook
 WRITER_STALL_VARIABLE, a slow disk) and only 300 messages may wait for it (`max_queued`), so
 the recorder cannot keep up and must hold the lockstep back. Bags are read back with

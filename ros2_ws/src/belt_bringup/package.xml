@@ -15,6 +15,12 @@
   <exec_depend>demo_recorder</exec_depend>
   <exec_depend>bc_policy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- lockstep_episode: one recorded lockstep episode, read back with rosbags -->
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosbags</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <test_depend>python3-pytest</test_depend>

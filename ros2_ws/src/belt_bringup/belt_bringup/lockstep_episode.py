@@ -31,7 +31,7 @@ from belt_common.process_graph import NodeProcess
 from belt_common.qos import STATE_SUBSCRIBER_QOS
 
 STEP_NS = 2_000_000  # the sim's 500 Hz step
-# The experiment's recorded topics (sim_bridge/config/experiment.yaml).
+# The experiment's recorded topics (belt_bringup/config/cell.yaml, recorder.topics).
 EXPERIMENT_TOPICS = ['/joint_states', '/force_torque_sensor_broadcaster/wrench',
                      '/hybrid_controller/tool_pose', '/hybrid_controller/correction',
                      '/experiment/reference', '/human/wrench',

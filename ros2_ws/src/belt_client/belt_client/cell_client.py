@@ -1,14 +1,15 @@
-"""CellClient: one node that drives a running simulated cell as a user would, one episode at a time.
+"""CellClient: one node that drives a running simulated cell, one episode at a time.
 
 It calls the nodes' services (the sim's reset and evaluate, the recorder's start and stop,
 the controller's stop, the planner's and the policy server's paths), sets their parameters
 through the standard `set_parameters` services, publishes the reference the controller
 follows (latched, on `/experiment/reference`) and waits for the sim's hold at an episode's
 end (`/sim/held`, latched). It hears the 500 Hz topics (`/clock`, the controller's
-correction) only while a wait needs them: a callback for each kept a tenth of a core of a
-cell busy. Given the graph's processes (belt_common.process_graph.Graph), every wait also
-watches them, so a node that dies ends the wait with NodeDied naming it within POLL_PERIOD.
-The graph's names are belt_client.graph_names; docs/CLIENT.md has the whole API.
+correction) only while a wait needs them: a callback for each of their messages would keep
+a core of the cell busy for nothing. Given the graph's processes
+(belt_common.process_graph.Graph), every wait also watches them, so a node that dies ends
+the wait with NodeDied naming it within POLL_PERIOD. The graph's names are
+belt_client.graph_names; docs/CLIENT.md has the whole API.
 """
 
 from __future__ import annotations

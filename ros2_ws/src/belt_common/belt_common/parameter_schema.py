@@ -97,7 +97,7 @@ class ParameterSpec:
                 raise reader.error(name, f'must be true or false, got {value!r}')
             return value
         if self.element == 'string':
-            if value == '' and not (self.not_empty or self.is_array):
+            if value == '' and not (self.not_empty or self.is_array or self.one_of):
                 return value
             return reader.string(name, choices=self.one_of or None)
         if self.element == 'int':
@@ -143,7 +143,8 @@ class Params:
                 if name.startswith(self._prefix)}
 
     def replace(self, changes: Mapping[str, Any]) -> Params:
-        """The whole node's parameters with `changes` (by full dotted name), validated."""
+        """The whole node's parameters with `changes` (by full dotted name), each checked
+        against its schema (a node's cross-parameter checks are its own: run them too)."""
         return self._schema.params({**self._values, **changes}, 'replace()')
 
 
@@ -235,6 +236,27 @@ def _read_group(reader: ConfigReader, prefix: str, into: dict[str, ParameterSpec
             _read_group(section, f'{prefix}{key}.', into)
 
 
+# Each validation's arguments, as generate_parameter_library writes them: a list of
+# (number of arguments, what each must be).
+VALIDATION_ARGUMENTS = {'bounds<>': (2, 'number'), 'element_bounds<>': (2, 'number'),
+                        'one_of<>': (1, 'list'), 'fixed_size<>': (1, 'integer'),
+                        'not_empty<>': (0, '')}
+
+
+def _validation_arguments(validation: ConfigReader, key: str) -> list:
+    """The arguments of validation `key`, checked for their count and kind."""
+    count, kind = VALIDATION_ARGUMENTS[key]
+    arguments = validation.raw(key)
+    kinds = {'number': lambda a: isinstance(a, (int, float)) and not isinstance(a, bool),
+             'integer': lambda a: isinstance(a, int) and not isinstance(a, bool),
+             'list': lambda a: isinstance(a, list), '': lambda a: True}
+    if (not isinstance(arguments, list) or len(arguments) != count
+            or not all(kinds[kind](argument) for argument in arguments)):
+        expected = f'[{", ".join([kind] * count)}]' if count else '[]'
+        raise validation.error(key, f'arguments must be {expected}, got {arguments!r}')
+    return arguments
+
+
 def _read_leaf(reader: ConfigReader, name: str) -> ParameterSpec:
     kind = reader.string('type', choices=TYPES)
     description = reader.string('description')
@@ -247,7 +269,7 @@ def _read_leaf(reader: ConfigReader, name: str) -> ParameterSpec:
         for key in validation.keys():
             if key not in VALIDATIONS:
                 raise validation.error(key, f'unknown validation; known: {list(VALIDATIONS)}')
-            checks[key] = validation.raw(key)
+            checks[key] = _validation_arguments(validation, key)
         validation.finish()
     bounds = checks.get('bounds<>', checks.get('element_bounds<>'))
     one_of = checks.get('one_of<>', [[]])[0]
@@ -271,11 +293,17 @@ def node_schema(package: str, node: str) -> NodeSchema:
 
 
 def installed_schemas() -> dict[str, NodeSchema]:
-    """Every installed node schema (share/<package>/parameters/*.yaml of every package in
-    the ament index), by node name."""
-    schemas = {}
-    for package in sorted(get_packages_with_prefixes()):
+    """Every node schema installed by this workspace (share/<package>/parameters/*.yaml of
+    the packages whose prefix is the workspace's install tree), by node name."""
+    schemas: dict[str, NodeSchema] = {}
+    workspace = Path(share_file(package='belt_common')).parents[2]
+    for package, prefix in sorted(get_packages_with_prefixes().items()):
+        if Path(prefix).parent != workspace:
+            continue
         for path in sorted(share_file(SCHEMA_DIR, package=package).glob('*.yaml')):
+            if path.stem in schemas:
+                raise ConfigError(path, '<file>', f'node {path.stem!r} has a schema in '
+                                  f'{schemas[path.stem].package} too')
             schemas[path.stem] = node_schema(package, path.stem)
     return schemas
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any, Generic, TypeVar
+from typing import Any
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -40,7 +40,6 @@ from belt_common.parameter_schema import (
 from belt_common.rclpy_internals import parameter_overrides
 from belt_description.config import ConfigError
 
-Config = TypeVar('Config')
 PARAMETER_TYPES = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
                    'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
                    'double_array': Parameter.Type.DOUBLE_ARRAY,
@@ -80,24 +79,23 @@ def command_line_overrides(argv: Sequence[str]) -> list[str]:
     return names
 
 
-class NodeParameters(Generic[Config]):
-    """Declares a node's parameters from its schema and keeps the configuration built from
-    them.
+class NodeParameters:
+    """Declares a node's parameters from its schema and keeps their values in force.
 
-    `build(params)` turns the validated `Params` into the node's configuration (the params
-    themselves when not given), raising ConfigError (or ValueError) for a bad combination;
-    `apply(config)`, if given, is called after an accepted change. `config` is the
-    configuration in force.
+    `check(params)`, if given, raises ConfigError (or ValueError) for a combination of
+    values that each pass the schema but do not fit together (its return value is not
+    used); `apply(params)`, if given, is called after an accepted change. `config` is the
+    validated `Params` in force.
     """
 
     def __init__(self, node: Node, package: str, name: str,
-                 build: Callable[[Params], Config] | None = None,
-                 apply: Callable[[Config], None] | None = None,
+                 check: Callable[[Params], object] | None = None,
+                 apply: Callable[[Params], None] | None = None,
                  argv: Sequence[str] | None = None) -> None:
         # `name` is the node's own name, which names its schema and defaults file;
         # `--ros-args -r __node:=other` renames the node, not its parameters.
         self._node, self._apply = node, apply
-        self._build: Callable[[Params], Any] = build or (lambda params: params)
+        self._check: Callable[[Params], object] = check or (lambda params: None)
         self.schema: NodeSchema = node_schema(package, name)
         self.defaults_file = defaults_file(package, name)
         for parameter, spec in self.schema.parameters.items():
@@ -105,9 +103,9 @@ class NodeParameters(Generic[Config]):
             node.declare_parameter(parameter, default if default != [] else
                                    PARAMETER_TYPES[spec.type], descriptor(spec))
         self._check_overrides(sys.argv if argv is None else argv)
-        self.params: Params = self.values()
-        self.config: Config = self._build(self.params)
-        self._pending: tuple[Params, Config] | None = None
+        self.config: Params = self.values()
+        self._check(self.config)
+        self._pending: Params | None = None
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._accept)
 
@@ -140,7 +138,8 @@ class NodeParameters(Generic[Config]):
     def _validate(self, changes: list[Parameter]) -> SetParametersResult:
         try:
             params = self.values(changes)
-            self._pending = (params, self._build(params))
+            self._check(params)
+            self._pending = params
         except (ConfigError, ValueError) as error:
             self._pending = None
             return SetParametersResult(successful=False, reason=str(error))
@@ -150,6 +149,6 @@ class NodeParameters(Generic[Config]):
         if self._pending is None or not any(change.name in self.schema.parameters
                                             for change in changes):
             return
-        (self.params, self.config), self._pending = self._pending, None
+        self.config, self._pending = self._pending, None
         if self._apply is not None:
             self._apply(self.config)

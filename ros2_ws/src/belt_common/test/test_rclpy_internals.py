@@ -157,7 +157,6 @@ def test_a_failed_rcl_call_raises_rcl_error():
     node = Node('rclpy_internals_error', context=context)
     publisher = node.create_publisher(String, TOPIC, 10)
     rclpy.shutdown(context=context)
-    assert issubclass(RCLError, Exception)
     with pytest.raises(RCLError):
         publisher.publish(String(data='after shutdown'))
     node.destroy_node()

@@ -74,11 +74,10 @@ def dispatch_order(specs: list[EpisodeSpec]) -> list[EpisodeSpec]:
     """`specs` with the episodes the simulated person corrects first, each part in the
     order given (so a policy's episodes still run together).
 
-    A corrected episode takes 6-33 % longer than one without the person (the operator
-    node joins the lockstep). Handed out in bench/cells.py's alternating order, the queue
-    gave one cell all the corrected ones, and each of 11 two-cell runs ended with that cell
-    alone for 7.7-12.1 s; longest first, the usual remedy, leaves the short episodes to
-    fill in at the end (docs/BENCHMARKS.md, "Longest episodes first")."""
+    A corrected episode takes longer than one without the person (the simulated_operator
+    joins the lockstep): handed out in any other order, one cell can be left with the long
+    ones while the other idles. Longest first, the usual remedy, leaves the short episodes
+    to fill in at the end (the measurements: docs/history/benchmarks.md)."""
     return sorted(specs, key=lambda spec: not spec.operator)
 
 

@@ -134,7 +134,7 @@ class Experiment:
         directory.mkdir(parents=True)
         seed = self.config.seeds.identification
         log(f'identify: pull test on the belt of truth seed {seed}')
-        pull = pull_experiment(seed, directory / 'pull_test.csv', directory / 'pull_bag')
+        pull = pull_experiment(seed, directory / 'pull_experiment.csv', directory / 'pull_bag')
         fit = identify(directory / 'pull_bag')
         parameters = directory / 'planner_parameters.yaml'
         parameters.write_text('# The Hunt-Crossley model identified from the pull test, as '

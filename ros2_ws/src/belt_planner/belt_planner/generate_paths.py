@@ -3,7 +3,8 @@
     generate_paths --count 100 --seed 0 --workers 2 --output offline_paths/batch_0
     generate_paths --count 5000 --ray auto --workers 64 --output offline_paths/batch_1
 
-Uses config/planner.yaml (or --config), starting from the robot's home configuration
+Uses the planner's parameters (their schema's defaults, with --config's entries for node
+`planner` on top), starting from the robot's home configuration
 (the task's grasp pose) unless --start gives six joint angles. With --ray the paths are
 planned by `--workers` Ray actors of that cluster ('auto': the one of `ray start` on this
 machine; 'local': one started here) and come back to this process, which writes the bag.
@@ -26,7 +27,7 @@ from belt_planner.planner_config import load_planner_params
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--config', help='planner YAML (default: the installed planner.yaml)')
+    parser.add_argument('--config', help='a parameter file for node planner, over the defaults')
     parser.add_argument('--count', type=int, help='number of paths (default: batch.count)')
     parser.add_argument('--seed', type=int, help='randomisation seed (default: batch.seed)')
     parser.add_argument('--workers', type=int,

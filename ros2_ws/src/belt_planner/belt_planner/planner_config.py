@@ -54,11 +54,11 @@ def solver_settings(params: Params) -> SolverSettings:
     return SolverSettings(**params.solver.flat())
 
 
-def checked(params: Params) -> Params:
+def checked(params: Params, source: Path | str = 'planner parameters') -> Params:
     """`params` if they agree with one another (the force band, the collision distances,
-    the solver's and the belt model's own checks), else a ConfigError."""
+    the solver's and the belt model's own checks), else a ConfigError naming `source`."""
     def problem(name: str, text: str) -> ConfigError:
-        return ConfigError('planner parameters', name, text)
+        return ConfigError(source, name, text)
 
     if params.force.lower > params.force.upper:
         raise problem('force.lower', f'{params.force.lower} N exceeds force.upper '
@@ -77,4 +77,5 @@ def load_planner_params(path: Path | str | None = None,
                         overrides: dict[str, Any] | None = None) -> Params:
     """The planner's parameters without a node: the schema's defaults, parameter file
     `path`'s entries for node `planner` (if given), then `overrides` by dotted name."""
-    return checked(load_params(PACKAGE, NODE, overrides, path))
+    return checked(load_params(PACKAGE, NODE, overrides, path),
+                   path if path is not None else 'planner parameters')

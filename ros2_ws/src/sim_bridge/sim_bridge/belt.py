@@ -14,7 +14,7 @@ beta = 1) with k = EA / L_rest and k_e = N k.
 Why not PyBullet bodies and constraints: the axial mode of an 80-node, 6 g, EA = 600 N belt
 sits near 10^4 rad/s, so explicit spring forces need steps under 0.1 ms, and Bullet's
 Gauss-Seidel solver left a 50-link chain of hard point-to-point constraints with 14 mm of
-gap even at 300 g (and flying apart at 6 g) when measured during design. Here every
+gap even at 300 g (and flying apart at 6 g). Here every
 substep is backward Euler solved as compliant distance constraints (XPBD form) with a
 direct solve of the cyclic tridiagonal system for all edges at once, so the stiffness is
 the physical one at any step. Contacts take part in that solve (a touching node slides only

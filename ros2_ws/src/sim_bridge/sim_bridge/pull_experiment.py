@@ -153,7 +153,7 @@ def write_bag(path: Path, rows: np.ndarray) -> int:
 
 
 @dataclass(frozen=True)
-class PullTestResult:
+class PullExperimentResult:
     samples: int
     samples_in_tension: int
     simulated_s: float
@@ -164,10 +164,11 @@ class PullTestResult:
 
 
 def pull_experiment(seed: int, output: Path, bag: Path | None = None,
-              schedule: PullSchedule = PullSchedule()) -> PullTestResult:
+                    schedule: PullSchedule | None = None) -> PullExperimentResult:
     """Run the pull test on the belt of truth `seed` (-1: nominal) in a world of its own;
     the samples go to the CSV `output` (and the bag `bag`). ValueError, RuntimeError or
     OSError saying why it could not."""
+    schedule = schedule or PullSchedule()
     board = load_task_board()
     truth = nominal_truth(board) if seed < 0 else sample_truth(board, seed, Randomisation())
     world = SimWorld(board=board, truth=truth)
@@ -180,7 +181,7 @@ def pull_experiment(seed: int, output: Path, bag: Path | None = None,
     write_csv(output, rows)
     if bag is not None:
         write_bag(bag, rows)
-    return PullTestResult(samples=len(rows), samples_in_tension=int(np.sum(rows[:, 1] > 0.0)),
+    return PullExperimentResult(samples=len(rows), samples_in_tension=int(np.sum(rows[:, 1] > 0.0)),
                           simulated_s=float(rows[-1, 0]), wall_s=elapsed,
                           max_elongation_m=float(rows[:, 1].max()),
                           max_tension_n=float(rows[:, 3].max()),
