@@ -24,7 +24,8 @@ Two kinds of span are checked:
   project module is imported, so the test is pure and fast.
 
 Skipped: spans with whitespace (commands, prose), ROS names (starting with ``/`` or
-``~``), URLs (``://``), globs and placeholders (``*?[]{}<>``), parameter assignments and
+``~``), paths out of the repository (``../shared/DESIGN.md``: a clone need not have its
+neighbours), URLs (``://``), globs and placeholders (``*?[]{}<>``), parameter assignments and
 option values (``:=``, ``=``), and paths under generated trees (``out/``,
 ``ros2_ws/install/``, ``ros2_ws/build/``, ``ros2_ws/log/``, ``.venv/``). A dotted name
 whose first part is not a workspace package (a parameter such as ``force.upper``, a file
@@ -176,7 +177,7 @@ def name_problem(span, bases):
     """None when the span is skipped or names something that exists, else why not."""
     if any(character.isspace() for character in span) or '://' in span:
         return None
-    if span.startswith(('/', '~')) or SKIP_CHARACTERS & set(span):
+    if span.startswith(('/', '~', '../')) or SKIP_CHARACTERS & set(span):
         return None
     if '/' in span:
         if is_checked_path(span, bases) and not path_exists(span, bases):
@@ -218,6 +219,7 @@ def test_the_checker_tells_existing_names_from_missing_ones():
     assert dotted_name_problem('belt_nothing_here.x').startswith('no package')
     assert 'not a member' in dotted_name_problem('sim_bridge.belt.ElasticBelt.no_such_member')
     assert name_problem('sim_bridge/pull_test.py', bases) == 'no such file or directory'
+    assert name_problem('../shared/DESIGN.md', bases) is None  # outside the tree
     assert name_problem('belt_experiment.cells', bases) is not None
     for skipped in ('/planner/plan', '~/start', 'force.upper', 'out/experiment/summary.json',
                     'requirements/*.txt', 'demos/episode_x', 'dataset/index.json',
